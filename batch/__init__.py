@@ -1,0 +1,1 @@
+"""camnet's headless commands: ``python -m batch evaluate|optimise JOB.json --out DIR``."""

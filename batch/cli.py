@@ -1,0 +1,140 @@
+"""``python -m batch evaluate|optimise JOB.json --out DIR``.
+
+Exit status: 0 on success, 2 on a user mistake (one line on stderr, no traceback), 1 on an internal error.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from core.errors import InputError
+
+from . import jobs, outputs
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, like every other user mistake
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m batch", description="camnet: design camera networks from the command line.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name, text in (("evaluate", "judge the cameras given in the job and write DIR/report.json"),
+                       ("optimise", "place `count` cameras on the job's viewing sphere and write DIR/report.json")):
+        s = sub.add_parser(name, help=text, description=text)
+        s.add_argument("job", help="job file (JSON)")
+        s.add_argument("--out", required=True, help="output folder (created; files replaced only on success)")
+        s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+        if name == "optimise":
+            s.add_argument("--seed", type=int, help="overrides optimiser.seed")
+            s.add_argument("--no-plots", action="store_true", help="skip convergence.png")
+    return p
+
+
+def _progress(quiet: bool):
+    """A callback printing at most one line a second: generation, best value, evaluations per second."""
+    state = {"last": time.perf_counter(), "t0": time.perf_counter()}
+
+    def cb(res):
+        now = time.perf_counter()
+        if quiet or now - state["last"] < 1.0:
+            return False
+        state["last"] = now
+        best = f"{res.fun:.6g}" if np.isfinite(res.fun) else f"infeasible ({res.unobservable} unobservable)"
+        rate = res.nfev / max(now - state["t0"], 1e-9)
+        print(f"camnet: generation {res.nit}, best {best}, {res.nfev} evaluations ({rate:.0f}/s)", file=sys.stderr)
+        return False
+
+    return cb
+
+
+def run_evaluate(args) -> int:
+    job = jobs.load_job(args.job, require="evaluate")
+    rotation = np.array([c["rotation"] for c in job.cameras])
+    center = np.array([c["center"] for c in job.cameras])
+    result = job.model.evaluate_network(rotation, center, job.intrinsics)
+    blind = [c["name"] for c, seen in zip(job.cameras, result.visible.any(axis=1)) if not seen]
+    if blind:
+        raise InputError(f"camera{'s' if len(blind) > 1 else ''} {', '.join(blind)} "
+                         f"see{'' if len(blind) > 1 else 's'} none of the {len(job.targets)} targets "
+                         "(check location and look_at)")
+    if job.sphere is not None:
+        alpha, beta = job.sphere.angles(center)
+        for cam, a, b in zip(job.cameras, alpha, beta):
+            cam["alpha"], cam["beta"] = a, b
+    report = outputs.accuracy_report(job, job.cameras, result, "evaluate")
+    with outputs.OutputFolder(args.out) as out:
+        out.write_json("report.json", report)
+        outputs.write_cameras_csv(out.path("cameras.csv"), report["cameras"])
+    _say(args, report)
+    return 0
+
+
+def run_optimise(args) -> int:
+    from core.optimise import make_optimiser
+
+    job = jobs.load_job(args.job, require="optimise")
+    problem = job.problem()
+    problem.check_reachable()
+    opt_spec = dict(job.optimiser)
+    name = opt_spec.pop("name", "default")
+    seed = args.seed if args.seed is not None else opt_spec.pop("seed", 0)
+    opt_spec.pop("seed", None)
+    max_evaluations = opt_spec.pop("max_evaluations", None)
+    max_seconds = opt_spec.pop("max_seconds", None)
+    t0 = time.perf_counter()
+    optimiser = make_optimiser(problem, name, seed=seed, max_evaluations=max_evaluations,
+                               max_seconds=max_seconds, callback=_progress(args.quiet), **opt_spec)
+    res = optimiser.run()
+    wall = time.perf_counter() - t0
+    if res.x is None:
+        raise InputError("the optimiser evaluated no network (budget too small)")
+    result = problem.result(res.x)
+    rotation, center = problem.network(res.x)
+    xs = res.x.reshape(problem.count, 2)
+    cameras = [{"name": f"camnet.{i + 1:03d}", "rotation": rotation[i], "center": center[i],
+                "alpha": xs[i, 0], "beta": xs[i, 1]} for i in range(problem.count)]
+    history = {k: v for k, v in res.history.items() if k != "population"}
+    record = {"name": res.method, "seed": seed, "evaluations": res.nfev, "generations": res.nit,
+              "seconds": res.seconds, "wall_seconds": wall, "success": res.success, "message": res.message,
+              "history": history}
+    if "population" in res.history:
+        record["population"] = res.history["population"]
+    extra = {"optimiser": record,
+             "sphere": {"center": list(job.sphere.center), "radius": job.sphere.radius,
+                        "alpha_min": job.sphere.alpha_min, "alpha_max": job.sphere.alpha_max,
+                        "axis": list(job.sphere.axis)}}
+    report = outputs.accuracy_report(job, cameras, result, "optimise", extra)
+    with outputs.OutputFolder(args.out) as out:
+        out.write_json("report.json", report)
+        outputs.write_cameras_csv(out.path("cameras.csv"), report["cameras"])
+        if not args.no_plots:
+            from . import plots
+            plots.convergence(out.path("convergence.png"), res.history, res.method)
+    _say(args, report)
+    return 0
+
+
+def _say(args, report) -> None:
+    if args.quiet:
+        return
+    c = report["criterion"]
+    value = f"{c['value']:.6g}" if c["value"] is not None else "infeasible"
+    print(f"camnet: {report['command']}: {c['name']} = {value}, unobservable {c['unobservable']}; "
+          f"report in {args.out}/report.json", file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return {"evaluate": run_evaluate, "optimise": run_optimise}[args.command](args)
+    except InputError as exc:
+        print(f"camnet: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("camnet: interrupted; nothing written", file=sys.stderr)
+        return 130

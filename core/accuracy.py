@@ -1,0 +1,474 @@
+"""The EPOCA uncertainty model: propagation, criteria and ellipsoids (paper §2.2–2.4).
+
+For camera i and target j, ``J_ij = ∂(u,v)/∂X = (f/z) P R`` with ``P = [[1, 0, −x/z], [0, 1, −y/z]]`` and
+``(x, y, z)`` the target in camera coordinates (eq. 6's Jacobian of the projection, eq. 1–2).
+
+* gauss-markov (default): ``Λ_P = (Σ_i J_ijᵀ Λp_ij⁻¹ J_ij)⁻¹`` over the cameras that see j (eq. 6 applied to
+  the optimal triangulation);
+* dlt, the paper's linear least squares (eq. 3–6) with exact data: ``w_ij = z``, ``N = Σ w² JᵀJ``,
+  ``Λ_P = N⁻¹ (Σ w⁴ Jᵀ Λp J) N⁻¹``.
+
+Criteria per target (eq. 12–15): ``max_variance`` = max diagonal element of Λ_P (eq. 15, the paper's μ),
+``trace`` (eq. 14), ``max_eigenvalue`` (eq. 12); a network's value is its worst target's.  A target seen by
+fewer than two cameras, or whose information matrix has ``λ_min ≤ 1e-12 λ_max``, is unobservable; one such
+target makes the network infeasible (value ``inf``).
+
+How the evaluation is organised (the hot path of every optimiser)
+-----------------------------------------------------------------
+Everything runs for a population of P networks × M cameras × T targets at once, on arrays laid out
+(P, T, M), in blocks of targets sized to stay in cache.  Per camera and target the work is:
+
+1. camera-frame target and normal: one matrix product ``X @ [R rows of all cameras]`` gives (x, y, z) and the
+   rotated normal for all cameras;
+2. visibility and the incidence angle from those;
+3. the information contribution *in camera coordinates*, which has a closed form:
+   ``Jᵀ Λp⁻¹ J = (f/z)² Rᵀ [s₁ PᵀP + h (Pᵀq)(Pᵀq)ᵀ] R`` with ``q = P n_c`` (the imaged normal, unnormalised),
+   ``s₁ = σ(0)⁻²`` and ``h = (σ(θ)⁻² − σ(0)⁻²)/|q|²``, because the anisotropic model's inverse is
+   ``Λp⁻¹ = σ(0)⁻² I + (σ(θ)⁻² − σ(0)⁻²) v vᵀ``.  That is six numbers per (camera, target);
+4. the rotation to world coordinates and the sum over cameras together, as one batched matrix product of
+   those six numbers (P, T, 6M) with a per-camera 6x6 map ``A ↦ Rᵀ A R`` (P, 6M, 6): BLAS does the sum;
+5. closed-form cofactor inverse of the symmetric 3x3 information matrices (only the entries the criterion
+   needs), and an exact eigenvalue test only for the few matrices whose cheap bound ``det / tr³`` cannot
+   already prove them well conditioned.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Intrinsics
+from .errors import InputError
+from .noise import SIGMA_AT_NORMAL, NoiseModel, incidence_sigma
+from .targets import Targets
+from .visibility import Occluder, geometric_visibility, image_bounds
+
+PROPAGATIONS = ("gauss-markov", "dlt")
+CRITERIA = ("max_variance", "trace", "max_eigenvalue")
+OBSERVABILITY_RATIO = 1e-12
+
+# the six unique entries of a symmetric 3x3 matrix, in this order throughout
+SYM_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+_BLOCK_ELEMENTS = 1 << 12  # (camera, target) pairs per block: 32 kB temporaries stay in L1/L2 (measured: bench/)
+
+
+@dataclass(frozen=True)
+class CameraBatch:
+    """P networks of M cameras: poses and per-camera intrinsics as arrays.
+
+    ``rotation`` (P, M, 3, 3) world-to-camera rows; ``center`` (P, M, 3); ``focal`` (P, M) pixels;
+    ``principal`` (P, M, 2) pixels; ``size`` (P, M, 2) image width and height in pixels.
+    """
+
+    rotation: np.ndarray
+    center: np.ndarray
+    focal: np.ndarray
+    principal: np.ndarray
+    size: np.ndarray
+
+    @classmethod
+    def from_poses(cls, rotation, center, intrinsics) -> "CameraBatch":
+        """Poses of shape (P, M, ...) or (M, ...); ``intrinsics`` one :class:`Intrinsics` or one per camera."""
+        rotation = np.asarray(rotation, dtype=float)
+        center = np.asarray(center, dtype=float)
+        if rotation.ndim == 3:
+            rotation, center = rotation[None], center[None]
+        shape = center.shape[:2]
+        if isinstance(intrinsics, Intrinsics):
+            intrinsics = [intrinsics] * shape[1]
+        if len(intrinsics) != shape[1]:
+            raise InputError(f"cameras: {shape[1]} poses but {len(intrinsics)} intrinsics")
+        focal = np.array([k.focal_px for k in intrinsics])
+        principal = np.array([k.principal_point for k in intrinsics])
+        size = np.array([k.resolution for k in intrinsics], dtype=float)
+        return cls(rotation, center, np.broadcast_to(focal, shape), np.broadcast_to(principal, shape + (2,)),
+                   np.broadcast_to(size, shape + (2,)))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.center.shape[:2]
+
+    def networks(self, start: int, stop: int) -> "CameraBatch":
+        """Networks start:stop of the batch (views, no copies)."""
+        sl = slice(start, stop)
+        return CameraBatch(self.rotation[sl], self.center[sl], self.focal[sl], self.principal[sl], self.size[sl])
+
+
+@dataclass
+class NetworkResult:
+    """Everything the model says about one network (arrays over targets)."""
+
+    criterion: str
+    value: float                 # worst target's criterion; inf when any target is unobservable
+    unobservable: int
+    covariance: np.ndarray       # (T, 3, 3); inf-filled for unobservable targets
+    views: np.ndarray            # (T,) number of cameras that see each target
+    observable: np.ndarray       # (T,) bool
+    target_criterion: np.ndarray  # (T,) criterion per target; inf where unobservable
+    sigma_max: np.ndarray        # (T,) sqrt(λ_max(Λ_P)) in scene units; inf where unobservable
+    visible: np.ndarray = field(repr=False)  # (M, T) bool
+
+
+def _sym_map(rotation: np.ndarray) -> np.ndarray:
+    """Per camera, the 6x6 matrix K with ``sym6(Rᵀ A R) = sym6(A) @ K`` (A symmetric, camera frame)."""
+    r = rotation
+    k = np.empty(r.shape[:-2] + (6, 6))
+    for row, (i, j) in enumerate(SYM_PAIRS):
+        for col, (a, b) in enumerate(SYM_PAIRS):
+            term = r[..., i, a] * r[..., j, b]
+            if i != j:  # A_ij and A_ji both contribute
+                term = term + r[..., j, a] * r[..., i, b]
+            k[..., row, col] = term
+    return k
+
+
+def sym6_to_matrix(s: np.ndarray) -> np.ndarray:
+    """(..., 6) unique entries → (..., 3, 3) symmetric matrices."""
+    m = np.empty(s.shape[:-1] + (3, 3))
+    for idx, (i, j) in enumerate(SYM_PAIRS):
+        m[..., i, j] = s[..., idx]
+        m[..., j, i] = s[..., idx]
+    return m
+
+
+def _cofactors(s):
+    """Cofactors (6 unique entries) and determinant of symmetric 3x3 matrices given as (..., 6)."""
+    a, b, c, d, e, f = (s[..., i] for i in range(6))  # xx yy zz xy xz yz
+    c00 = b * c - f * f
+    c11 = a * c - e * e
+    c22 = a * b - d * d
+    c01 = e * f - d * c
+    c02 = d * f - e * b
+    c12 = d * e - a * f
+    det = a * c00 + d * c01 + e * c02
+    return (c00, c11, c22, c01, c02, c12), det
+
+
+def sym_eigvalsh(s: np.ndarray) -> np.ndarray:
+    """Ascending eigenvalues of symmetric 3x3 matrices given as (..., 6) (LAPACK, via numpy)."""
+    return np.linalg.eigvalsh(sym6_to_matrix(s))
+
+
+def _largest_eigenvalue(s: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of symmetric 3x3 matrices (..., 6), closed form (Smith 1961, trigonometric).
+
+    Written by hand because numpy's batched ``eigvalsh`` costs ~1 µs per matrix, too slow for the hot path;
+    the largest root is accurate to rounding relative to itself.
+    """
+    a, b, c, d, e, f = (s[..., i] for i in range(6))
+    q = (a + b + c) / 3.0
+    p1 = d * d + e * e + f * f
+    aq, bq, cq = a - q, b - q, c - q
+    p2 = aq * aq + bq * bq + cq * cq + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ip = np.where(p > 0, 1.0 / p, 0.0)
+    ba, bb, bc, bd, be, bf = aq * ip, bq * ip, cq * ip, d * ip, e * ip, f * ip
+    detb = ba * (bb * bc - bf * bf) - bd * (bd * bc - bf * be) + be * (bd * bf - bb * be)
+    phi = np.arccos(np.clip(detb / 2.0, -1.0, 1.0)) / 3.0
+    return q + 2.0 * p * np.cos(phi)
+
+
+def _camera_frame_information(iz2, a, b, abab, aniso, weight_n, weight_t):
+    """sym6 of z⁻² [w_n PᵀP + (w_t − w_n) (Pᵀq)(Pᵀq)ᵀ/|q|²] for (P, M, Tb) pairs, laid out (P, 6M, Tb).
+
+    ``PᵀP = [[1, 0, −a], [0, 1, −b], [−a, −b, a² + b²]]`` with ``a = x/z``, ``b = y/z``;
+    ``Pᵀq = (q1, q2, −κ)``, ``κ = a q1 + b q2``; ``aniso = (q1, q2, 1/|q|², κ)`` or None when w_t = w_n.
+    """
+    P, M, Tb = iz2.shape
+    buf = np.empty((P, 6, M, Tb))
+    g = np.multiply(iz2, weight_n, out=buf[:, 0])
+    buf[:, 1] = g
+    np.multiply(g, abab, out=buf[:, 2])
+    buf[:, 3] = 0.0
+    np.multiply(g, a, out=buf[:, 4])
+    np.negative(buf[:, 4], out=buf[:, 4])
+    np.multiply(g, b, out=buf[:, 5])
+    np.negative(buf[:, 5], out=buf[:, 5])
+    if aniso is not None:
+        q1, q2, inv_qq, kappa = aniso
+        tmp = np.empty_like(iz2)
+        h = np.subtract(weight_t, weight_n)
+        h *= iz2
+        h *= inv_qq
+        hq1 = h * q1
+        hq2 = h * q2
+        h *= kappa
+        buf[:, 0] += np.multiply(hq1, q1, out=tmp)
+        buf[:, 1] += np.multiply(hq2, q2, out=tmp)
+        buf[:, 2] += np.multiply(h, kappa, out=tmp)
+        buf[:, 3] += np.multiply(hq1, q2, out=tmp)
+        buf[:, 4] -= np.multiply(hq1, kappa, out=tmp)
+        buf[:, 5] -= np.multiply(hq2, kappa, out=tmp)
+    return buf.reshape(P, 6 * M, Tb)
+
+
+class AccuracyModel:
+    """The accuracy model for one set of targets and settings; evaluates populations of networks.
+
+    ``occluder`` is anything with ``segments_blocked(starts, ends)`` (see :mod:`core.visibility`); None means
+    only the geometric tests apply.
+    """
+
+    def __init__(self, targets: Targets, max_incidence: float = 80.0, noise: NoiseModel | None = None,
+                 propagation: str = "gauss-markov", criterion: str = "max_variance",
+                 occluder: Occluder | None = None):
+        if not np.isfinite(max_incidence) or not 0.0 < max_incidence < 90.0:
+            raise InputError(f"max_incidence must be an angle in degrees strictly between 0 and 90, got {max_incidence!r}")
+        if propagation not in PROPAGATIONS:
+            raise InputError(f"propagation must be one of {', '.join(PROPAGATIONS)}, got {propagation!r}")
+        if criterion not in CRITERIA:
+            raise InputError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
+        self.targets = targets
+        self.max_incidence = float(max_incidence)
+        self.cos_max = float(np.cos(np.radians(max_incidence)))
+        self.noise = noise or NoiseModel()
+        self.propagation = propagation
+        self.criterion = criterion
+        self.occluder = occluder
+
+    # ---------------------------------------------------------------- the vectorised core
+    def _camera_terms(self, cams: CameraBatch) -> dict:
+        """Per-camera quantities of one evaluation, computed once and shared by every block of targets."""
+        P, M = cams.shape
+        R = cams.rotation
+        f = cams.focal[..., None]
+        kmap = _sym_map(R) * (cams.focal ** 2)[..., None, None]  # f² folded in: blocks work with (1/z)²
+        return {
+            "rows": R.transpose(0, 2, 1, 3),                                 # [p, i, m, k] = R[p, m, i, k]
+            "offset": -np.einsum("pmik,pmk->pim", R, cams.center)[..., None],  # -R c, (P, 3, M, 1)
+            "bounds": image_bounds(f, cams.principal[..., 0, None], cams.principal[..., 1, None],
+                                   cams.size[..., 0, None], cams.size[..., 1, None]),
+            "kmap": kmap.transpose(0, 3, 2, 1).reshape(P, 6, 6 * M),          # [p, k, (i, m)]
+        }
+
+    def _information_block(self, cams: CameraBatch, terms: dict, t0: int, t1: int, want_visible: bool = False):
+        """Information (and dlt terms) for targets t0:t1 of every network: arrays (P, Tb, 6), views (P, Tb).
+
+        Returns ``(info, dlt_normal, dlt_middle, views, visible)``; the dlt terms are None for gauss-markov
+        and ``visible`` (P, M, Tb) is None unless asked for.  Per-pair arrays are laid out (P, M, Tb), targets
+        contiguous, so every elementwise pass streams through memory.
+        """
+        P, M = cams.shape
+        X = self.targets.positions[t0:t1]
+        N = self.targets.normals[t0:t1]
+        Tb = len(X)
+        # step 1: camera-frame target and normal for all cameras, one matrix product each: (P, 3, M, Tb)
+        xc = terms["rows"] @ X.T
+        xc += terms["offset"]
+        nc = terms["rows"] @ N.T
+        x, y, z = xc[:, 0], xc[:, 1], xc[:, 2]
+        nx, ny, nz = nc[:, 0], nc[:, 1], nc[:, 2]
+        # step 2: visibility (front, image, incidence; then occluders)
+        vis, cos_t, iz = geometric_visibility(x, y, z, nx, ny, nz, terms["bounds"], self.cos_max)
+        if self.occluder is not None and vis.any():
+            p_idx, m_idx, t_idx = np.nonzero(vis)
+            blocked = self.occluder.segments_blocked(X[t_idx], cams.center[p_idx, m_idx])
+            vis[p_idx[blocked], m_idx[blocked], t_idx[blocked]] = False
+        views = np.count_nonzero(vis, axis=1)
+        # step 3: noise weights and the camera-frame information, six numbers per (network, camera, target)
+        iz *= vis                       # zero for unseen pairs: every term below then vanishes
+        a = x * iz
+        b = y * iz
+        iz2 = np.multiply(iz, iz, out=iz)  # (1/z)²; f² is folded into kmap
+        kind = self.noise.kind
+        if kind == "constant":
+            var_n = var_t = self.noise.sigma0 ** 2
+        else:
+            np.clip(cos_t, -1.0, 1.0, out=cos_t)
+            np.copyto(cos_t, 1.0, where=~vis)  # θ = 0 for unseen pairs keeps eq. 10 finite
+            var_t = incidence_sigma(np.degrees(np.arccos(cos_t, out=cos_t), out=cos_t))
+            var_t *= var_t
+            var_n = SIGMA_AT_NORMAL ** 2 if kind == "anisotropic" else var_t
+        if kind == "anisotropic":
+            q1 = a * nz                 # q = P n_c: the imaged normal, along the ellipse's minor axis
+            np.subtract(nx, q1, out=q1)
+            q2 = b * nz
+            np.subtract(ny, q2, out=q2)
+            qq = q1 * q1
+            qq += q2 * q2
+            # q = 0 only at θ = 0 (or unseen), where σ(θ) = σ(0) and the direction does not matter
+            inv_qq = np.divide(1.0, qq, out=np.zeros_like(qq), where=qq > 0)
+            kappa = a * q1
+            kappa += b * q2
+        abab = a * a
+        abab += b * b
+
+        aniso = (q1, q2, inv_qq, kappa) if kind == "anisotropic" else None
+
+        def camera_frame(weight_n, weight_t):
+            return _camera_frame_information(iz2, a, b, abab, aniso, weight_n, weight_t)
+
+        # step 4: rotate to world and sum over cameras in one batched matrix product (P, 6, Tb)
+        kmap = terms["kmap"]
+        info = kmap @ camera_frame(1.0 / var_n, 1.0 / var_t)
+        normal = middle = None
+        if self.propagation == "dlt":
+            z2 = z * z
+            z4 = z2 * z2
+            normal = (kmap @ camera_frame(z2, z2)).transpose(0, 2, 1)                  # N = Σ w² JᵀJ, w = z
+            middle = (kmap @ camera_frame(z4 * var_n, z4 * var_t)).transpose(0, 2, 1)  # Σ w⁴ Jᵀ Λp J
+        return info.transpose(0, 2, 1), normal, middle, views, (vis if want_visible else None)
+
+    def _blocks(self, cams: CameraBatch):
+        """Split (networks × targets) into blocks of about ``_BLOCK_ELEMENTS`` (network, camera, target) pairs.
+
+        Blocks keep a few hundred targets contiguous (long inner loops) and take as many networks as fit, so
+        the twenty-odd temporaries of a block stay in the core's L2 cache.
+        """
+        P, M = cams.shape
+        T = len(self.targets)
+        t_step = max(1, min(T, _BLOCK_ELEMENTS // M))
+        p_step = max(1, _BLOCK_ELEMENTS // (M * t_step))
+        for p0 in range(0, P, p_step):
+            p1 = min(P, p0 + p_step)
+            sub = cams.networks(p0, p1)
+            terms = self._camera_terms(sub)
+            for t0 in range(0, T, t_step):
+                yield p0, p1, sub, terms, t0, min(T, t0 + t_step)
+
+    def _observable(self, info, views):
+        """Views ≥ 2 and λ_min > 1e-12 λ_max; the exact eigenvalues only where the cheap bound is inconclusive.
+
+        ``λ_min/λ_max ≥ det/λ_max³ ≥ det/tr³`` for a positive semi-definite matrix, so ``det > 1e-12 tr³``
+        proves observability without an eigen-decomposition.
+        """
+        cof, det = _cofactors(info)
+        tr = info[..., 0] + info[..., 1] + info[..., 2]
+        ok = (views >= 2) & (det > OBSERVABILITY_RATIO * tr ** 3)
+        unsure = (views >= 2) & ~ok
+        if unsure.any():
+            lam = sym_eigvalsh(info[unsure])
+            ok[unsure] = lam[:, 0] > OBSERVABILITY_RATIO * lam[:, 2]
+        return ok, cof, det
+
+    def _covariance6(self, info, normal, middle, cof, det):
+        """sym6 of Λ_P for gauss-markov (cofactors/det) or dlt (N⁻¹ M N⁻¹)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.propagation == "gauss-markov":
+                return np.stack(cof, axis=-1) / det[..., None]
+            ncof, ndet = _cofactors(normal)
+            ninv = sym6_to_matrix(np.stack(ncof, axis=-1) / ndet[..., None])
+            cov = ninv @ sym6_to_matrix(middle) @ ninv
+        return np.stack([cov[..., i, j] for i, j in SYM_PAIRS], axis=-1)
+
+    def _criterion_from_cov6(self, cov6):
+        if self.criterion == "max_variance":
+            return np.maximum(np.maximum(cov6[..., 0], cov6[..., 1]), cov6[..., 2])
+        if self.criterion == "trace":
+            return cov6[..., 0] + cov6[..., 1] + cov6[..., 2]
+        return _largest_eigenvalue(cov6)
+
+    def _block_criterion(self, info, normal, middle, views):
+        """Per-target criterion (P, Tb) with inf where unobservable, and the observable mask."""
+        ok, cof, det = self._observable(info, views)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.propagation == "gauss-markov" and self.criterion == "max_variance":
+                crit = np.maximum(np.maximum(cof[0], cof[1]), cof[2]) / det  # only the diagonal is needed
+            elif self.propagation == "gauss-markov" and self.criterion == "trace":
+                crit = (cof[0] + cof[1] + cof[2]) / det
+            else:
+                crit = self._criterion_from_cov6(self._covariance6(info, normal, middle, cof, det))
+        crit[~ok] = np.inf
+        return crit, ok
+
+    def network_values(self, cams: CameraBatch) -> tuple[np.ndarray, np.ndarray]:
+        """The hot path: criterion value (P,) and unobservable-target count (P,) of each network.
+
+        A network with any unobservable target has value ``inf``.
+        """
+        P, _ = cams.shape
+        worst = np.full(P, -np.inf)
+        unobservable = np.zeros(P, dtype=np.int64)
+        for p0, p1, sub, terms, t0, t1 in self._blocks(cams):
+            crit, ok = self._block_criterion(*self._information_block(sub, terms, t0, t1)[:4])
+            unobservable[p0:p1] += np.count_nonzero(~ok, axis=1)
+            worst[p0:p1] = np.maximum(worst[p0:p1], crit.max(axis=1))
+        return worst, unobservable
+
+    def visibility(self, cams: CameraBatch) -> np.ndarray:
+        """(P, M, T) bool: which camera sees which target (all visibility tests, occluders included)."""
+        P, M = cams.shape
+        out = np.empty((P, M, len(self.targets)), dtype=bool)
+        for p0, p1, sub, terms, t0, t1 in self._blocks(cams):
+            out[p0:p1, :, t0:t1] = self._information_block(sub, terms, t0, t1, want_visible=True)[4]
+        return out
+
+    def target_values(self, cams: CameraBatch) -> np.ndarray:
+        """Per-target criterion (P, T), inf where unobservable (for minimax refinement)."""
+        P, _ = cams.shape
+        out = np.empty((P, len(self.targets)))
+        for p0, p1, sub, terms, t0, t1 in self._blocks(cams):
+            out[p0:p1, t0:t1] = self._block_criterion(*self._information_block(sub, terms, t0, t1)[:4])[0]
+        return out
+
+    def evaluate_network(self, rotation, center, intrinsics) -> NetworkResult:
+        """Full per-target results for one network of M cameras (rotation (M,3,3), center (M,3))."""
+        cams = CameraBatch.from_poses(rotation, center, intrinsics)
+        T = len(self.targets)
+        M = cams.shape[1]
+        cov6 = np.empty((T, 6))
+        views = np.empty(T, dtype=np.int64)
+        observable = np.empty(T, dtype=bool)
+        visible = np.empty((M, T), dtype=bool)
+        for _, _, sub, terms, t0, t1 in self._blocks(cams):
+            info, normal, middle, v, vis = self._information_block(sub, terms, t0, t1, want_visible=True)
+            ok, cof, det = self._observable(info, v)
+            cov6[t0:t1] = self._covariance6(info, normal, middle, cof, det)[0]
+            views[t0:t1] = v[0]
+            observable[t0:t1] = ok[0]
+            visible[:, t0:t1] = vis[0]
+        cov6[~observable] = np.inf
+        covariance = sym6_to_matrix(cov6)
+        crit = np.where(observable, self._criterion_from_cov6(np.where(observable[:, None], cov6, 0.0)), np.inf)
+        sigma = np.full(T, np.inf)
+        if observable.any():
+            sigma[observable] = np.sqrt(np.linalg.eigvalsh(covariance[observable])[:, 2])
+        unobservable = int((~observable).sum())
+        value = float(crit.max()) if unobservable == 0 else float("inf")
+        return NetworkResult(self.criterion, value, unobservable, covariance, views, observable, crit, sigma,
+                             visible)
+
+
+# ---------------------------------------------------------------- ellipsoids (plain data for drawing)
+CONFIDENCE_95_3D = 2.796  # sqrt of the chi-square(3) 95% quantile
+
+
+@dataclass
+class Ellipsoids:
+    """Per target: centre, axes (columns of ``axes[j]`` are unit eigenvectors), true semi-axes ``k √λ``.
+
+    ``exaggeration`` multiplies the semi-axes for display only; it and ``k`` are part of the data so the
+    display is never mistaken for the true size.
+    """
+
+    centers: np.ndarray      # (T', 3)
+    axes: np.ndarray         # (T', 3, 3)
+    semi_axes: np.ndarray    # (T', 3) scene units, k-scaled, not exaggerated
+    k: float
+    exaggeration: float
+    target_index: np.ndarray  # (T',) which targets (the observable ones)
+
+    @property
+    def display_semi_axes(self) -> np.ndarray:
+        return self.semi_axes * self.exaggeration
+
+
+def ellipsoids(targets: Targets, result: NetworkResult, k: float = 1.0, exaggeration: float | None = None,
+               display_fraction: float = 0.05) -> Ellipsoids:
+    """Ellipsoid geometry of the observable targets: ``Λ_P = Q diag(λ) Qᵀ``, semi-axes ``k √λ_i``.
+
+    The automatic exaggeration makes the largest displayed semi-axis ``display_fraction`` (5%) of the typical
+    target spacing (median nearest-neighbour distance).
+    """
+    if not np.isfinite(k) or k <= 0:
+        raise InputError(f"ellipsoid confidence scale k must be positive, got {k!r}")
+    idx = np.flatnonzero(result.observable)
+    lam, q = np.linalg.eigh(result.covariance[idx]) if len(idx) else (np.zeros((0, 3)), np.zeros((0, 3, 3)))
+    semi = k * np.sqrt(np.clip(lam, 0.0, None))
+    if exaggeration is None:
+        largest = float(semi.max()) if semi.size else 0.0
+        exaggeration = display_fraction * targets.typical_spacing() / largest if largest > 0 else 1.0
+    elif not np.isfinite(exaggeration) or exaggeration <= 0:
+        raise InputError(f"ellipsoid exaggeration must be positive, got {exaggeration!r}")
+    return Ellipsoids(targets.positions[idx], q, semi, float(k), float(exaggeration), idx)
