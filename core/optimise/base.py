@@ -22,6 +22,9 @@ from ..errors import InputError
 
 @dataclass
 class OptimiseResult:
+    """``success``: the run ended by itself (convergence or budget) with a feasible network; a run stopped
+    by its callback or the caller is not a success, though ``x`` still holds the best network seen."""
+
     x: np.ndarray            # best variables found
     fun: float               # its criterion value (inf when infeasible)
     unobservable: int        # its unobservable-target count
@@ -87,6 +90,7 @@ class Optimiser:
                         "infeasible": [], "best_so_far": [], "seconds": []}
         self._message = ""
         self._done = False
+        self._cancelled = False
         self._started = time.perf_counter()
         self._seconds = 0.0
         self._setup()
@@ -148,7 +152,9 @@ class Optimiser:
         return self._done
 
     def stop(self, message: str = "stopped by the caller") -> None:
+        """Cancel between steps; :meth:`result` then returns the best so far with ``success`` False."""
         self._done = True
+        self._cancelled = True
         self._message = message
 
     def step(self) -> None:
@@ -183,7 +189,7 @@ class Optimiser:
         return OptimiseResult(
             x=None if self.best_x is None else self.best_x.copy(), fun=self.best_value,
             unobservable=int(self.best_unobs) if self.best_x is not None else -1, nfev=self.nfev, nit=self.nit,
-            seconds=self._seconds, success=self._done and feasible, message=message, method=self.name,
+            seconds=self._seconds, success=self._done and feasible and not self._cancelled, message=message, method=self.name,
             history=self.history)
 
     def run(self) -> OptimiseResult:
