@@ -33,6 +33,7 @@ Everything runs for a population of P networks × M cameras × T targets at once
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,7 +50,7 @@ OBSERVABILITY_RATIO = 1e-12
 
 # the six unique entries of a symmetric 3x3 matrix, in this order throughout
 SYM_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-_BLOCK_ELEMENTS = 1 << 12  # (camera, target) pairs per block: 32 kB temporaries stay in L1/L2 (measured: bench/)
+_BLOCK_ELEMENTS = 1 << 14  # (camera, target) pairs per block: fewer per-call overheads vs cache fit (bench/)
 
 
 @dataclass(frozen=True)
@@ -109,17 +110,20 @@ class NetworkResult:
     visible: np.ndarray = field(repr=False)  # (M, T) bool
 
 
+_PAIR_I = np.array([i for i, _ in SYM_PAIRS])
+_PAIR_J = np.array([j for _, j in SYM_PAIRS])
+_OFF_DIAGONAL = (_PAIR_I != _PAIR_J).astype(float)[:, None]
+
+
 def _sym_map(rotation: np.ndarray) -> np.ndarray:
-    """Per camera, the 6x6 matrix K with ``sym6(Rᵀ A R) = sym6(A) @ K`` (A symmetric, camera frame)."""
+    """Per camera, the 6x6 matrix K with ``sym6(Rᵀ A R) = sym6(A) @ K`` (A symmetric, camera frame).
+
+    ``(Rᵀ A R)_ab = Σ_ij A_ij R_ia R_jb``; an off-diagonal A_ij stands for both A_ij and A_ji.
+    """
     r = rotation
-    k = np.empty(r.shape[:-2] + (6, 6))
-    for row, (i, j) in enumerate(SYM_PAIRS):
-        for col, (a, b) in enumerate(SYM_PAIRS):
-            term = r[..., i, a] * r[..., j, b]
-            if i != j:  # A_ij and A_ji both contribute
-                term = term + r[..., j, a] * r[..., i, b]
-            k[..., row, col] = term
-    return k
+    i, j = _PAIR_I[:, None], _PAIR_J[:, None]     # rows: entries of A
+    a, b = _PAIR_I[None, :], _PAIR_J[None, :]     # columns: entries of the world matrix
+    return r[..., i, a] * r[..., j, b] + _OFF_DIAGONAL * (r[..., j, a] * r[..., i, b])
 
 
 def sym6_to_matrix(s: np.ndarray) -> np.ndarray:
@@ -169,38 +173,75 @@ def _largest_eigenvalue(s: np.ndarray) -> np.ndarray:
     return q + 2.0 * p * np.cos(phi)
 
 
-def _camera_frame_information(iz2, a, b, abab, aniso, weight_n, weight_t):
+class _Scratch:
+    """Named scratch arrays for the blocks of one evaluation, allocated once and reused.
+
+    Fresh temporaries cost more than the arithmetic here: every new block-sized array is page-faulted in
+    again after the allocator hands the last one back, so the block code writes into these with ``out=``.
+    Smaller (last) blocks get views of the same memory.
+    """
+
+    def __init__(self):
+        self._arrays: dict = {}
+
+    def __call__(self, name: str, shape: tuple, dtype=float) -> np.ndarray:
+        arr = self._arrays.get(name)
+        if arr is None or arr.dtype != dtype or any(n > m for n, m in zip(shape, arr.shape)):
+            arr = self._arrays[name] = np.empty(shape, dtype)
+        return arr[tuple(slice(0, n) for n in shape)]
+
+
+def _camera_frame_information(iz2, a, b, abab, aniso, weight_n, weight_t, scratch, tag=""):
     """sym6 of z⁻² [w_n PᵀP + (w_t − w_n) (Pᵀq)(Pᵀq)ᵀ/|q|²] for (P, M, Tb) pairs, laid out (P, 6M, Tb).
 
     ``PᵀP = [[1, 0, −a], [0, 1, −b], [−a, −b, a² + b²]]`` with ``a = x/z``, ``b = y/z``;
     ``Pᵀq = (q1, q2, −κ)``, ``κ = a q1 + b q2``; ``aniso = (q1, q2, 1/|q|², κ)`` or None when w_t = w_n.
+    Each of the six entries is written once into its slot of the result.
     """
     P, M, Tb = iz2.shape
-    buf = np.empty((P, 6, M, Tb))
-    g = np.multiply(iz2, weight_n, out=buf[:, 0])
-    buf[:, 1] = g
-    np.multiply(g, abab, out=buf[:, 2])
-    buf[:, 3] = 0.0
-    np.multiply(g, a, out=buf[:, 4])
-    np.negative(buf[:, 4], out=buf[:, 4])
-    np.multiply(g, b, out=buf[:, 5])
-    np.negative(buf[:, 5], out=buf[:, 5])
-    if aniso is not None:
+    buf = scratch("frame" + tag, (P, 6, M, Tb))
+    g = np.multiply(iz2, weight_n, out=scratch("g", iz2.shape))
+    if aniso is None:
+        buf[:, 0] = g
+        buf[:, 1] = g
+        np.multiply(g, abab, out=buf[:, 2])
+        buf[:, 3] = 0.0
+        np.multiply(g, a, out=buf[:, 4])
+        np.multiply(g, b, out=buf[:, 5])
+    else:
         q1, q2, inv_qq, kappa = aniso
-        tmp = np.empty_like(iz2)
-        h = np.subtract(weight_t, weight_n)
+        h = np.subtract(weight_t, weight_n, out=scratch("h", iz2.shape))
         h *= iz2
         h *= inv_qq
-        hq1 = h * q1
-        hq2 = h * q2
+        hq1 = np.multiply(h, q1, out=scratch("hq1", iz2.shape))
+        hq2 = np.multiply(h, q2, out=scratch("hq2", iz2.shape))
         h *= kappa
-        buf[:, 0] += np.multiply(hq1, q1, out=tmp)
-        buf[:, 1] += np.multiply(hq2, q2, out=tmp)
-        buf[:, 2] += np.multiply(h, kappa, out=tmp)
-        buf[:, 3] += np.multiply(hq1, q2, out=tmp)
-        buf[:, 4] -= np.multiply(hq1, kappa, out=tmp)
-        buf[:, 5] -= np.multiply(hq2, kappa, out=tmp)
+        tmp = scratch("tmp", iz2.shape)
+        np.multiply(hq1, q1, out=buf[:, 0])
+        buf[:, 0] += g
+        np.multiply(hq2, q2, out=buf[:, 1])
+        buf[:, 1] += g
+        np.multiply(h, kappa, out=buf[:, 2])
+        buf[:, 2] += np.multiply(g, abab, out=tmp)
+        np.multiply(hq1, q2, out=buf[:, 3])
+        np.multiply(hq1, kappa, out=buf[:, 4])
+        buf[:, 4] += np.multiply(g, a, out=tmp)
+        np.multiply(hq2, kappa, out=buf[:, 5])
+        buf[:, 5] += np.multiply(g, b, out=tmp)
+    # entries 4 and 5 are −(g a + h q1 κ) and −(g b + h q2 κ)
+    np.negative(buf[:, 4], out=buf[:, 4])
+    np.negative(buf[:, 5], out=buf[:, 5])
     return buf.reshape(P, 6 * M, Tb)
+
+
+def _quiet_fp(method):
+    """Run under ``np.errstate(divide, invalid = ignore)``: unseen (camera, target) pairs produce inf/nan
+    in scratch arrays that masks then discard.  Set once per call, not per block (it costs microseconds)."""
+    @functools.wraps(method)
+    def wrapper(*args, **kwargs):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return method(*args, **kwargs)
+    return wrapper
 
 
 class AccuracyModel:
@@ -242,25 +283,29 @@ class AccuracyModel:
             "kmap": kmap.transpose(0, 3, 2, 1).reshape(P, 6, 6 * M),          # [p, k, (i, m)]
         }
 
-    def _information_block(self, cams: CameraBatch, terms: dict, t0: int, t1: int, want_visible: bool = False):
+    def _information_block(self, cams: CameraBatch, terms: dict, t0: int, t1: int, want_visible: bool = False,
+                           scratch: _Scratch | None = None):
         """Information (and dlt terms) for targets t0:t1 of every network: arrays (P, Tb, 6), views (P, Tb).
 
         Returns ``(info, dlt_normal, dlt_middle, views, visible)``; the dlt terms are None for gauss-markov
         and ``visible`` (P, M, Tb) is None unless asked for.  Per-pair arrays are laid out (P, M, Tb), targets
-        contiguous, so every elementwise pass streams through memory.
+        contiguous, so every elementwise pass streams through memory.  Results live in ``scratch``: use them
+        before the next block.
         """
+        sc = scratch if scratch is not None else _Scratch()
         P, M = cams.shape
         X = self.targets.positions[t0:t1]
         N = self.targets.normals[t0:t1]
         Tb = len(X)
+        shape = (P, M, Tb)
         # step 1: camera-frame target and normal for all cameras, one matrix product each: (P, 3, M, Tb)
-        xc = terms["rows"] @ X.T
+        xc = np.matmul(terms["rows"], X.T, out=sc("xc", (P, 3, M, Tb)))
         xc += terms["offset"]
-        nc = terms["rows"] @ N.T
+        nc = np.matmul(terms["rows"], N.T, out=sc("nc", (P, 3, M, Tb)))
         x, y, z = xc[:, 0], xc[:, 1], xc[:, 2]
         nx, ny, nz = nc[:, 0], nc[:, 1], nc[:, 2]
         # step 2: visibility (front, image, incidence; then occluders)
-        vis, cos_t, iz = geometric_visibility(x, y, z, nx, ny, nz, terms["bounds"], self.cos_max)
+        vis, cos_t, iz = geometric_visibility(x, y, z, nx, ny, nz, terms["bounds"], self.cos_max, sc)
         if self.occluder is not None and vis.any():
             p_idx, m_idx, t_idx = np.nonzero(vis)
             blocked = self.occluder.segments_blocked(X[t_idx], cams.center[p_idx, m_idx])
@@ -268,8 +313,8 @@ class AccuracyModel:
         views = np.count_nonzero(vis, axis=1)
         # step 3: noise weights and the camera-frame information, six numbers per (network, camera, target)
         iz *= vis                       # zero for unseen pairs: every term below then vanishes
-        a = x * iz
-        b = y * iz
+        a = np.multiply(x, iz, out=sc("a", shape))
+        b = np.multiply(y, iz, out=sc("b", shape))
         iz2 = np.multiply(iz, iz, out=iz)  # (1/z)²; f² is folded into kmap
         kind = self.noise.kind
         if kind == "constant":
@@ -277,55 +322,57 @@ class AccuracyModel:
         else:
             np.clip(cos_t, -1.0, 1.0, out=cos_t)
             np.copyto(cos_t, 1.0, where=~vis)  # θ = 0 for unseen pairs keeps eq. 10 finite
-            var_t = incidence_sigma(np.degrees(np.arccos(cos_t, out=cos_t), out=cos_t))
+            var_t = incidence_sigma(np.degrees(np.arccos(cos_t, out=cos_t), out=cos_t), out=cos_t, scratch=sc)
             var_t *= var_t
             var_n = SIGMA_AT_NORMAL ** 2 if kind == "anisotropic" else var_t
+        aniso = None
         if kind == "anisotropic":
-            q1 = a * nz                 # q = P n_c: the imaged normal, along the ellipse's minor axis
-            np.subtract(nx, q1, out=q1)
-            q2 = b * nz
-            np.subtract(ny, q2, out=q2)
-            qq = q1 * q1
-            qq += q2 * q2
+            tmp = sc("tmp", shape)
+            q1 = np.subtract(nx, np.multiply(a, nz, out=tmp), out=sc("q1", shape))  # q = P n_c, the imaged normal
+            q2 = np.subtract(ny, np.multiply(b, nz, out=tmp), out=sc("q2", shape))
+            qq = np.multiply(q1, q1, out=sc("qq", shape))
+            qq += np.multiply(q2, q2, out=tmp)
             # q = 0 only at θ = 0 (or unseen), where σ(θ) = σ(0) and the direction does not matter
-            inv_qq = np.divide(1.0, qq, out=np.zeros_like(qq), where=qq > 0)
-            kappa = a * q1
-            kappa += b * q2
-        abab = a * a
-        abab += b * b
-
-        aniso = (q1, q2, inv_qq, kappa) if kind == "anisotropic" else None
-
-        def camera_frame(weight_n, weight_t):
-            return _camera_frame_information(iz2, a, b, abab, aniso, weight_n, weight_t)
-
+            inv_qq = sc("inv_qq", shape)
+            inv_qq[...] = 0.0
+            np.divide(1.0, qq, out=inv_qq, where=qq > 0)
+            kappa = np.multiply(a, q1, out=sc("kappa", shape))
+            kappa += np.multiply(b, q2, out=tmp)
+            aniso = (q1, q2, inv_qq, kappa)
+        abab = np.multiply(a, a, out=sc("abab", shape))
+        abab += np.multiply(b, b, out=sc("tmp", shape))
         # step 4: rotate to world and sum over cameras in one batched matrix product (P, 6, Tb)
         kmap = terms["kmap"]
-        info = kmap @ camera_frame(1.0 / var_n, 1.0 / var_t)
+        info = kmap @ _camera_frame_information(iz2, a, b, abab, aniso, 1.0 / var_n, 1.0 / var_t, sc)
         normal = middle = None
         if self.propagation == "dlt":
             z2 = z * z
             z4 = z2 * z2
-            normal = (kmap @ camera_frame(z2, z2)).transpose(0, 2, 1)                  # N = Σ w² JᵀJ, w = z
-            middle = (kmap @ camera_frame(z4 * var_n, z4 * var_t)).transpose(0, 2, 1)  # Σ w⁴ Jᵀ Λp J
-        return info.transpose(0, 2, 1), normal, middle, views, (vis if want_visible else None)
+            normal = kmap @ _camera_frame_information(iz2, a, b, abab, aniso, z2, z2, sc, "N")   # Σ w² JᵀJ, w = z
+            middle = kmap @ _camera_frame_information(iz2, a, b, abab, aniso, z4 * var_n, z4 * var_t, sc, "M")
+            normal, middle = normal.transpose(0, 2, 1), middle.transpose(0, 2, 1)        # ^ Σ w⁴ Jᵀ Λp J
+        return info.transpose(0, 2, 1), normal, middle, views, (vis.copy() if want_visible else None)
 
     def _blocks(self, cams: CameraBatch):
         """Split (networks × targets) into blocks of about ``_BLOCK_ELEMENTS`` (network, camera, target) pairs.
 
         Blocks keep a few hundred targets contiguous (long inner loops) and take as many networks as fit, so
-        the twenty-odd temporaries of a block stay in the core's L2 cache.
+        the twenty-odd temporaries of a block stay in the core's L1/L2 cache.  Per-camera terms are computed
+        once for the whole batch and sliced per block.
         """
         P, M = cams.shape
         T = len(self.targets)
         t_step = max(1, min(T, _BLOCK_ELEMENTS // M))
         p_step = max(1, _BLOCK_ELEMENTS // (M * t_step))
+        terms = self._camera_terms(cams)
+        scratch = _Scratch()
         for p0 in range(0, P, p_step):
             p1 = min(P, p0 + p_step)
             sub = cams.networks(p0, p1)
-            terms = self._camera_terms(sub)
+            sub_terms = {k: (tuple(b[p0:p1] for b in v) if isinstance(v, tuple) else v[p0:p1])
+                         for k, v in terms.items()}
             for t0 in range(0, T, t_step):
-                yield p0, p1, sub, terms, t0, min(T, t0 + t_step)
+                yield p0, p1, sub, sub_terms, t0, min(T, t0 + t_step), scratch
 
     def _observable(self, info, views):
         """Views ≥ 2 and λ_min > 1e-12 λ_max; the exact eigenvalues only where the cheap bound is inconclusive.
@@ -344,12 +391,11 @@ class AccuracyModel:
 
     def _covariance6(self, info, normal, middle, cof, det):
         """sym6 of Λ_P for gauss-markov (cofactors/det) or dlt (N⁻¹ M N⁻¹)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.propagation == "gauss-markov":
-                return np.stack(cof, axis=-1) / det[..., None]
-            ncof, ndet = _cofactors(normal)
-            ninv = sym6_to_matrix(np.stack(ncof, axis=-1) / ndet[..., None])
-            cov = ninv @ sym6_to_matrix(middle) @ ninv
+        if self.propagation == "gauss-markov":
+            return np.stack(cof, axis=-1) / det[..., None]
+        ncof, ndet = _cofactors(normal)
+        ninv = sym6_to_matrix(np.stack(ncof, axis=-1) / ndet[..., None])
+        cov = ninv @ sym6_to_matrix(middle) @ ninv
         return np.stack([cov[..., i, j] for i, j in SYM_PAIRS], axis=-1)
 
     def _criterion_from_cov6(self, cov6):
@@ -362,16 +408,16 @@ class AccuracyModel:
     def _block_criterion(self, info, normal, middle, views):
         """Per-target criterion (P, Tb) with inf where unobservable, and the observable mask."""
         ok, cof, det = self._observable(info, views)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.propagation == "gauss-markov" and self.criterion == "max_variance":
-                crit = np.maximum(np.maximum(cof[0], cof[1]), cof[2]) / det  # only the diagonal is needed
-            elif self.propagation == "gauss-markov" and self.criterion == "trace":
-                crit = (cof[0] + cof[1] + cof[2]) / det
-            else:
-                crit = self._criterion_from_cov6(self._covariance6(info, normal, middle, cof, det))
+        if self.propagation == "gauss-markov" and self.criterion == "max_variance":
+            crit = np.maximum(np.maximum(cof[0], cof[1]), cof[2]) / det  # only the diagonal is needed
+        elif self.propagation == "gauss-markov" and self.criterion == "trace":
+            crit = (cof[0] + cof[1] + cof[2]) / det
+        else:
+            crit = self._criterion_from_cov6(self._covariance6(info, normal, middle, cof, det))
         crit[~ok] = np.inf
         return crit, ok
 
+    @_quiet_fp
     def network_values(self, cams: CameraBatch) -> tuple[np.ndarray, np.ndarray]:
         """The hot path: criterion value (P,) and unobservable-target count (P,) of each network.
 
@@ -380,28 +426,31 @@ class AccuracyModel:
         P, _ = cams.shape
         worst = np.full(P, -np.inf)
         unobservable = np.zeros(P, dtype=np.int64)
-        for p0, p1, sub, terms, t0, t1 in self._blocks(cams):
-            crit, ok = self._block_criterion(*self._information_block(sub, terms, t0, t1)[:4])
+        for p0, p1, sub, terms, t0, t1, sc in self._blocks(cams):
+            crit, ok = self._block_criterion(*self._information_block(sub, terms, t0, t1, False, sc)[:4])
             unobservable[p0:p1] += np.count_nonzero(~ok, axis=1)
             worst[p0:p1] = np.maximum(worst[p0:p1], crit.max(axis=1))
         return worst, unobservable
 
+    @_quiet_fp
     def visibility(self, cams: CameraBatch) -> np.ndarray:
         """(P, M, T) bool: which camera sees which target (all visibility tests, occluders included)."""
         P, M = cams.shape
         out = np.empty((P, M, len(self.targets)), dtype=bool)
-        for p0, p1, sub, terms, t0, t1 in self._blocks(cams):
-            out[p0:p1, :, t0:t1] = self._information_block(sub, terms, t0, t1, want_visible=True)[4]
+        for p0, p1, sub, terms, t0, t1, sc in self._blocks(cams):
+            out[p0:p1, :, t0:t1] = self._information_block(sub, terms, t0, t1, True, sc)[4]
         return out
 
+    @_quiet_fp
     def target_values(self, cams: CameraBatch) -> np.ndarray:
         """Per-target criterion (P, T), inf where unobservable (for minimax refinement)."""
         P, _ = cams.shape
         out = np.empty((P, len(self.targets)))
-        for p0, p1, sub, terms, t0, t1 in self._blocks(cams):
-            out[p0:p1, t0:t1] = self._block_criterion(*self._information_block(sub, terms, t0, t1)[:4])[0]
+        for p0, p1, sub, terms, t0, t1, sc in self._blocks(cams):
+            out[p0:p1, t0:t1] = self._block_criterion(*self._information_block(sub, terms, t0, t1, False, sc)[:4])[0]
         return out
 
+    @_quiet_fp
     def evaluate_network(self, rotation, center, intrinsics) -> NetworkResult:
         """Full per-target results for one network of M cameras (rotation (M,3,3), center (M,3))."""
         cams = CameraBatch.from_poses(rotation, center, intrinsics)
@@ -411,8 +460,8 @@ class AccuracyModel:
         views = np.empty(T, dtype=np.int64)
         observable = np.empty(T, dtype=bool)
         visible = np.empty((M, T), dtype=bool)
-        for _, _, sub, terms, t0, t1 in self._blocks(cams):
-            info, normal, middle, v, vis = self._information_block(sub, terms, t0, t1, want_visible=True)
+        for _, _, sub, terms, t0, t1, sc in self._blocks(cams):
+            info, normal, middle, v, vis = self._information_block(sub, terms, t0, t1, True, sc)
             ok, cof, det = self._observable(info, v)
             cov6[t0:t1] = self._covariance6(info, normal, middle, cof, det)[0]
             views[t0:t1] = v[0]

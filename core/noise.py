@@ -24,10 +24,27 @@ EQ10_G = 8e-3
 NOISE_KINDS = ("anisotropic", "isotropic", "constant")
 
 
-def incidence_sigma(theta_deg):
-    """Eq. 10: image standard deviation in pixels at incidence ``theta_deg`` (degrees, |θ| < 90)."""
+def incidence_sigma(theta_deg, out=None, scratch=None):
+    """Eq. 10: image standard deviation in pixels at incidence ``theta_deg`` (degrees, |θ| < 90).
+
+    ``out`` (may be ``theta_deg`` itself) and ``scratch`` (a ``(name, shape) -> array`` provider) let the hot
+    path evaluate it without temporaries.
+    """
     t = np.asarray(theta_deg, dtype=float)
-    return EQ10_B * (np.exp(EQ10_A / (90.0 - t)) + np.exp(EQ10_A / (90.0 + t))) + EQ10_G
+    if out is None and scratch is None:
+        return EQ10_B * (np.exp(EQ10_A / (90.0 - t)) + np.exp(EQ10_A / (90.0 + t))) + EQ10_G
+    first = scratch("eq10", t.shape) if scratch is not None else np.empty_like(t)
+    np.subtract(90.0, t, out=first)
+    np.divide(EQ10_A, first, out=first)
+    np.exp(first, out=first)
+    out = np.empty_like(t) if out is None else out
+    np.add(90.0, t, out=out)
+    np.divide(EQ10_A, out, out=out)
+    np.exp(out, out=out)
+    out += first
+    out *= EQ10_B
+    out += EQ10_G
+    return out
 
 
 SIGMA_AT_NORMAL = float(incidence_sigma(0.0))

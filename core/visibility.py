@@ -23,35 +23,40 @@ class Occluder(Protocol):
         """For K segments ``starts`` (K, 3) → ``ends`` (K, 3): True where an occluder cuts the open segment."""
 
 
-def geometric_visibility(xc, yc, zc, ncx, ncy, ncz, bounds, cos_max):
-    """Front / in-image / incidence test on camera-frame arrays that broadcast together.
+def geometric_visibility(xc, yc, zc, ncx, ncy, ncz, bounds, cos_max, scratch=None):
+    """Front / in-image / incidence test on camera-frame arrays of one shape.
 
     ``(xc, yc, zc)`` is the target in camera coordinates, ``(ncx, ncy, ncz)`` its normal rotated into the
     camera frame; θ is the angle between the normal and the direction to the camera, ``−(x, y, z)``.
     ``bounds = (a_lo, a_hi, b_lo, b_hi)`` on ``x/z`` and ``y/z`` express ``0 ≤ f x/z + u0 ≤ W`` and
     ``0 ≤ f y/z + v0 ≤ H`` (see :func:`image_bounds`).
-    Returns ``(visible, cos_theta, 1/z)`` (the last two are scratch arrays the caller may overwrite).
+    Returns ``(visible, cos_theta, 1/z)``; with ``scratch`` (a ``(name, shape[, dtype]) -> array`` provider)
+    the results live in its arrays.  Call under ``np.errstate(divide="ignore", invalid="ignore")``: z = 0
+    gives inf/nan that the mask drops.
     """
+    shape = np.broadcast_shapes(np.shape(xc), np.shape(zc))
+    sc = scratch if scratch is not None else (lambda name, shp, dtype=float: np.empty(shp, dtype))
     a_lo, a_hi, b_lo, b_hi = bounds
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iz = 1.0 / zc
-        vis = zc > 0
-        a = xc * iz
-        vis &= a >= a_lo
-        vis &= a <= a_hi
-        np.multiply(yc, iz, out=a)
-        vis &= a >= b_lo
-        vis &= a <= b_hi
-        cos_theta = ncx * xc
-        cos_theta += np.multiply(ncy, yc, out=a)
-        cos_theta += np.multiply(ncz, zc, out=a)
-        r2 = xc * xc
-        r2 += np.multiply(yc, yc, out=a)
-        r2 += np.multiply(zc, zc, out=a)
-        np.sqrt(r2, out=r2)
-        np.divide(cos_theta, r2, out=cos_theta)
-        np.negative(cos_theta, out=cos_theta)
-        vis &= cos_theta > cos_max
+    tmp = sc("vis_tmp", shape)
+    flag = sc("vis_flag", shape, bool)
+    iz = np.divide(1.0, zc, out=sc("iz", shape))
+    vis = np.greater(zc, 0, out=sc("vis", shape, bool))
+    a = np.multiply(xc, iz, out=tmp)
+    vis &= np.greater_equal(a, a_lo, out=flag)
+    vis &= np.less_equal(a, a_hi, out=flag)
+    np.multiply(yc, iz, out=a)
+    vis &= np.greater_equal(a, b_lo, out=flag)
+    vis &= np.less_equal(a, b_hi, out=flag)
+    cos_theta = np.multiply(ncx, xc, out=sc("cos", shape))
+    cos_theta += np.multiply(ncy, yc, out=tmp)
+    cos_theta += np.multiply(ncz, zc, out=tmp)
+    r2 = np.multiply(xc, xc, out=sc("r2", shape))
+    r2 += np.multiply(yc, yc, out=tmp)
+    r2 += np.multiply(zc, zc, out=tmp)
+    np.sqrt(r2, out=r2)
+    np.divide(cos_theta, r2, out=cos_theta)
+    np.negative(cos_theta, out=cos_theta)
+    vis &= np.greater(cos_theta, cos_max, out=flag)
     return vis, cos_theta, iz
 
 

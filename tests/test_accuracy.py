@@ -149,26 +149,36 @@ def test_criteria_by_definition(worked):
         assert res.value == pytest.approx(expected.max(), rel=1e-10)
 
 
-def test_population_equals_network_by_network():
-    """The batched evaluation (several networks, target blocks) equals evaluate_network one by one."""
+@pytest.mark.parametrize("n_targets,n_nets,n_cams", [(700, 10, 6), (9000, 3, 2)])
+def test_population_equals_network_by_network(n_targets, n_nets, n_cams):
+    """The batched evaluation equals evaluate_network one by one, across network blocks (10 x 6 x 700:
+    blocks of 3 networks, the last one partial) and target blocks (3 x 2 x 9000: 8192 + a partial 808)."""
     rng = np.random.default_rng(11)
-    pos = np.c_[rng.uniform(-0.5, 0.5, (700, 2)), np.zeros(700)]
-    targets = Targets.from_arrays(pos, np.tile([0, 0, 1.0], (700, 1)))
+    pos = np.c_[rng.uniform(-0.5, 0.5, (n_targets, 2)), np.zeros(n_targets)]
+    targets = Targets.from_arrays(pos, np.tile([0, 0, 1.0], (n_targets, 1)))
     sphere = ViewingSphere(radius=2.0, alpha_max=70)
-    al = rng.uniform(0, 70, (9, 6))
-    be = rng.uniform(0, 360, (9, 6))
+    al = rng.uniform(0, 70, (n_nets, n_cams))
+    be = rng.uniform(0, 360, (n_nets, n_cams))
+    if n_cams == 2:
+        al[:, 1] = al[:, 0] + 5   # two cameras that both see most of the plane
+        be[:, 1] = be[:, 0] + 40
+    else:
+        al[3], be[3] = 30.0, 0.0  # all cameras in one place: an infeasible network among feasible ones
     R, c = sphere.poses(al, be)
     for crit in ("max_variance", "trace", "max_eigenvalue"):
         for prop in ("gauss-markov", "dlt"):
             model = AccuracyModel(targets, criterion=crit, propagation=prop)
             values, unobs = model.network_values(CameraBatch.from_poses(R, c, WORKED_INTRINSICS))
-            for p in range(9):
+            for p in range(n_nets):
                 one = model.evaluate_network(R[p], c[p], WORKED_INTRINSICS)
                 assert unobs[p] == one.unobservable
                 if one.unobservable == 0:
                     assert values[p] == pytest.approx(one.value, rel=1e-12)
                 else:
                     assert np.isinf(values[p])
+            assert (unobs == 0).sum() >= 2 and (unobs > 0).sum() >= 1  # both kinds of network are compared
+            per_target = model.target_values(CameraBatch.from_poses(R, c, WORKED_INTRINSICS))
+            assert np.array_equal(np.where(np.isinf(per_target).any(axis=1), np.inf, per_target.max(axis=1)), values)
 
 
 def test_unobservable_targets():
