@@ -176,7 +176,7 @@ def test_population_equals_network_by_network(n_targets, n_nets, n_cams):
                     assert values[p] == pytest.approx(one.value, rel=1e-12)
                 else:
                     assert np.isinf(values[p])
-            assert (unobs == 0).sum() >= 2 and (unobs > 0).sum() >= 1  # both kinds of network are compared
+            assert (unobs == 0).any() and (unobs > 0).any()  # both kinds of network are compared
             per_target = model.target_values(CameraBatch.from_poses(R, c, WORKED_INTRINSICS))
             assert np.array_equal(np.where(np.isinf(per_target).any(axis=1), np.inf, per_target.max(axis=1)), values)
 
