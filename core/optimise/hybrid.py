@@ -34,7 +34,7 @@ def _wrap180(d):
 
 class DEMinimax(Optimiser):
     name = "de-minimax"
-    defaults = dict(population=None, F=0.6, CR=0.9, pbest=0.2, patience=40, tol=1e-7, polish=True,
+    defaults = dict(population=None, F=0.6, CR=0.9, pbest=0.2, patience=25, tol=1e-5, polish=True,
                     polish_starts=3, polish_iterations=60, fd_step=1e-4, max_evaluations_default=20000,
                     match_cameras=True)
 
