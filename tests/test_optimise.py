@@ -115,3 +115,17 @@ def test_bad_optimiser_input(plane4):
         make_optimiser(plane4, "mga", seed=-1)
     with pytest.raises(InputError, match="population"):
         make_optimiser(plane4, "mga", population=7)
+
+
+def test_paper_designs_are_well_posed():
+    from core.designs import DESIGNS, design
+
+    sizes = {}
+    for name in DESIGNS:
+        d = design(name)
+        problem = AccuracyProblem(AccuracyModel(d.targets), d.sphere, d.count, d.intrinsics)
+        problem.check_reachable()  # every target can be seen from two places of the search space
+        sizes[name] = (d.count, len(d.targets))
+        # box designs: every normal points out of the cube (away from its centre)
+        assert np.all(np.einsum("ij,ij->i", d.targets.normals, d.targets.positions - [0, 0, 0.5]) > 0) or name in "ab"
+    assert sizes == {"a": (3, 25), "b": (4, 25), "c": (8, 50), "d": (16, 300), "e": (8, 75), "f": (8, 75)}

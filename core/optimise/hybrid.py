@@ -142,6 +142,8 @@ class DEMinimax(Optimiser):
         if self.stale >= int(o["patience"]) or reserve_hit:
             if o["polish"] and self.best_unobs == 0 and (remaining is None or remaining > 0):
                 self.stage = "polish"
+                self._polish_reason = ("differential evolution stalled" if self.stale >= int(o["patience"])
+                                       else "evaluation budget nearly spent")
                 return None
             if reserve_hit:
                 return None if remaining > 0 else f"evaluation budget reached ({self.nfev} networks)"
@@ -167,7 +169,7 @@ class DEMinimax(Optimiser):
             if self.remaining_evaluations is not None and self.remaining_evaluations <= self.problem.dim + 1:
                 break
             self._polish(x0)
-        return "converged: differential evolution stalled, minimax polish done"
+        return f"{self._polish_reason}; minimax polish done"
 
     def _polish(self, x0):
         """SLSQP on the epigraph form in variables (x, t); Jacobian by forward differences."""
@@ -191,10 +193,10 @@ class DEMinimax(Optimiser):
                 pts = np.vstack([x, x + h * np.eye(dim)])
                 tv = problem.model.target_values(problem.cameras(self.fold(pts)))
                 self.nfev += len(pts)
-                with np.errstate(divide="ignore"):
+                with np.errstate(divide="ignore", invalid="ignore"):  # unobservable: inf, handled below
                     lc = np.log(tv)
-                cache.clear()
-                cache[key] = (lc[0], (lc[1:] - lc[0]) / h)
+                    cache.clear()
+                    cache[key] = (lc[0], (lc[1:] - lc[0]) / h)
             return cache[key]
 
         c0, _ = logc(x0)
