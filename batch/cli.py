@@ -5,8 +5,11 @@ Exit status: 0 on success, 2 on a user mistake (one line on stderr, no traceback
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +35,13 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "optimise":
             s.add_argument("--seed", type=int, help="overrides optimiser.seed")
             s.add_argument("--no-plots", action="store_true", help="skip convergence.png")
+    s = sub.add_parser("sweep", help="run a grid of jobs (one sub-folder per case, summary.csv)",
+                       description="run a grid over job keys; resumable; --shard splits it for cluster array jobs")
+    s.add_argument("sweep", help="sweep file (JSON: command, job, grid)")
+    s.add_argument("--out", required=True, help="output folder (one case-KKKK sub-folder per case)")
+    s.add_argument("--jobs", type=int, default=1, help="processes to run in parallel (default 1)")
+    s.add_argument("--shard", help="i/n: run only every n-th case starting at the i-th (1 ≤ i ≤ n)")
+    s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return p
 
 
@@ -52,11 +62,24 @@ def _progress(quiet: bool):
     return cb
 
 
-def run_evaluate(args) -> int:
-    job = jobs.load_job(args.job, require="evaluate")
+@dataclass
+class Outcome:
+    """What a command computed, before anything is written."""
+
+    report: dict
+    cameras: list          # [{name, rotation, center, intrinsics, (alpha, beta)}]
+    result: object         # core NetworkResult
+    job: object
+    history: dict | None = None
+    method: str | None = None
+
+
+def evaluate(job) -> Outcome:
+    t0 = time.perf_counter()
     rotation = np.array([c["rotation"] for c in job.cameras])
     center = np.array([c["center"] for c in job.cameras])
-    result = job.model.evaluate_network(rotation, center, job.intrinsics)
+    intrinsics = [c.get("intrinsics", job.intrinsics) for c in job.cameras]
+    result = job.model.evaluate_network(rotation, center, intrinsics)
     blind = [c["name"] for c, seen in zip(job.cameras, result.visible.any(axis=1)) if not seen]
     if blind:
         raise InputError(f"camera{'s' if len(blind) > 1 else ''} {', '.join(blind)} "
@@ -66,29 +89,25 @@ def run_evaluate(args) -> int:
         alpha, beta = job.sphere.angles(center)
         for cam, a, b in zip(job.cameras, alpha, beta):
             cam["alpha"], cam["beta"] = a, b
-    report = outputs.accuracy_report(job, job.cameras, result, "evaluate")
-    with outputs.OutputFolder(args.out) as out:
-        out.write_json("report.json", report)
-        outputs.write_cameras_csv(out.path("cameras.csv"), report["cameras"])
-    _say(args, report)
-    return 0
+    extra = {"timing": {"seconds": time.perf_counter() - t0}}
+    report = outputs.accuracy_report(job, job.cameras, result, "evaluate", extra)
+    return Outcome(report, job.cameras, result, job)
 
 
-def run_optimise(args) -> int:
+def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
     from core.optimise import make_optimiser
 
-    job = jobs.load_job(args.job, require="optimise")
     problem = job.problem()
     problem.check_reachable()
     opt_spec = dict(job.optimiser)
     name = opt_spec.pop("name", "default")
-    seed = args.seed if args.seed is not None else opt_spec.pop("seed", 0)
-    opt_spec.pop("seed", None)
+    job_seed = opt_spec.pop("seed", 0)
+    seed = job_seed if seed is None else seed
     max_evaluations = opt_spec.pop("max_evaluations", None)
     max_seconds = opt_spec.pop("max_seconds", None)
     t0 = time.perf_counter()
     optimiser = make_optimiser(problem, name, seed=seed, max_evaluations=max_evaluations,
-                               max_seconds=max_seconds, callback=_progress(args.quiet), **opt_spec)
+                               max_seconds=max_seconds, callback=callback or _progress(quiet), **opt_spec)
     res = optimiser.run()
     wall = time.perf_counter() - t0
     if res.x is None:
@@ -104,18 +123,42 @@ def run_optimise(args) -> int:
               "history": history}
     if "population" in res.history:
         record["population"] = res.history["population"]
-    extra = {"optimiser": record,
+    extra = {"optimiser": record, "seed": seed, "timing": {"seconds": wall},
              "sphere": {"center": list(job.sphere.center), "radius": job.sphere.radius,
                         "alpha_min": job.sphere.alpha_min, "alpha_max": job.sphere.alpha_max,
                         "axis": list(job.sphere.axis)}}
     report = outputs.accuracy_report(job, cameras, result, "optimise", extra)
-    with outputs.OutputFolder(args.out) as out:
-        out.write_json("report.json", report)
-        outputs.write_cameras_csv(out.path("cameras.csv"), report["cameras"])
-        if not args.no_plots:
-            from . import plots
-            plots.convergence(out.path("convergence.png"), res.history, res.method)
-    _say(args, report)
+    return Outcome(report, cameras, result, job, res.history, res.method)
+
+
+def write(outcome: Outcome, out_dir, plots: bool = True, extra_writers=()) -> None:
+    """All files of a run, atomically: report.json appears last, and only if everything else was written.
+
+    ``extra_writers`` are callables ``(outcome, folder: OutputFolder)``: batch/run.py adds result.blend."""
+    with outputs.OutputFolder(out_dir) as out:
+        outputs.write_cameras_csv(out.path("cameras.csv"), outcome.report["cameras"])
+        outputs.write_colmap(out, outcome.report["cameras"])
+        if plots and outcome.history is not None:
+            from . import plots as pictures
+            pictures.convergence(out.path("convergence.png"), outcome.history, outcome.method)
+        for writer in extra_writers:
+            writer(outcome, out)
+        out.write_json("report.json", outcome.report)
+
+
+def run_evaluate(args, scene=None, extra_writers=()) -> int:
+    job = jobs.load_job(args.job, require="evaluate", scene=scene)
+    outcome = evaluate(job)
+    write(outcome, args.out, extra_writers=extra_writers)
+    _say(args, outcome.report)
+    return 0
+
+
+def run_optimise(args, scene=None, extra_writers=()) -> int:
+    job = jobs.load_job(args.job, require="optimise", scene=scene)
+    outcome = optimise(job, seed=args.seed, quiet=args.quiet)
+    write(outcome, args.out, plots=not args.no_plots, extra_writers=extra_writers)
+    _say(args, outcome.report)
     return 0
 
 
@@ -128,9 +171,18 @@ def _say(args, report) -> None:
           f"report in {args.out}/report.json", file=sys.stderr)
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt  # unwinds through OutputFolder, which removes its temporary folder
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
+        if args.command == "sweep":
+            from .sweep import run_sweep
+            return run_sweep(args)
         return {"evaluate": run_evaluate, "optimise": run_optimise}[args.command](args)
     except InputError as exc:
         print(f"camnet: error: {exc}", file=sys.stderr)

@@ -17,8 +17,11 @@ from core.problems import AccuracyProblem
 from core.targets import Targets
 
 METHODS = ("accuracy",)
-TOP_KEYS = {"method", "targets", "camera", "cameras", "sphere", "count", "max_incidence", "noise", "propagation",
-            "criterion", "optimiser", "ellipsoids", "name"}
+TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
+            "propagation", "criterion", "optimiser", "ellipsoids", "name"}
+TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
+NEEDS_BLENDER = ("needs a Blender scene: run it with "
+                 "blender -b SCENE.blend --python batch/run.py -- COMMAND JOB.json --out DIR")
 CAMERA_KEYS = {"lens", "sensor_width", "sensor_height", "sensor_fit", "resolution", "shift_x", "shift_y"}
 SPHERE_KEYS = {"center", "radius", "alpha_min", "alpha_max", "axis"}
 ELLIPSOID_KEYS = {"k", "exaggeration"}
@@ -159,10 +162,45 @@ def parse_cameras(items, sphere: ViewingSphere | None) -> list[dict]:
     return out
 
 
-def load_job(path, require: str | None = None) -> Job:
-    """Read and validate a job file; ``require`` is "evaluate" or "optimise" (which keys must be there)."""
+def parse_targets(spec, base: Path, scene=None) -> Targets:
+    """``{"csv": F}``, ``{"mesh": F.obj|F.ply, "source": ...}``, or scene objects/collection (in Blender)."""
+    _check_keys(spec, TARGET_KEYS, "job \"targets\"")
+    given = [k for k in ("csv", "mesh", "objects", "collection") if k in spec]
+    if len(given) != 1:
+        raise InputError("job \"targets\" needs exactly one of \"csv\" (x,y,z,nx,ny,nz), \"mesh\" (an OBJ or PLY "
+                         "file), \"objects\" or \"collection\" (in a Blender scene)")
+    kind = given[0]
+    if kind in ("csv", "mesh") and not isinstance(spec[kind], str):
+        raise InputError(f"job targets {kind} must be a file path, got {json.dumps(spec[kind])}")
+    if kind == "csv":
+        if "source" in spec:
+            raise InputError("job targets: \"source\" applies to meshes and objects, not to a CSV")
+        return Targets.from_csv(base / spec["csv"])
+    source = spec.get("source", "vertices")
+    if kind == "mesh":
+        from core.meshes import read_mesh
+
+        if not isinstance(source, str):
+            raise InputError("job targets from a mesh file: source must be \"vertices\" or \"faces\"")
+        return read_mesh(base / spec["mesh"]).targets(source, name=f"mesh {spec['mesh']}")
+    if scene is None:
+        raise InputError(f"job targets from {kind} {NEEDS_BLENDER}")
+    return scene.targets(spec)
+
+
+def load_job(path, require: str | None = None, scene=None) -> Job:
+    """Read and validate a job file; ``require`` is "evaluate" or "optimise" (which keys must be there).
+
+    ``scene`` resolves keys that name Blender objects (targets objects/collection, template_camera, cameras
+    collection); batch/run.py passes one built on the add-on's scene_io.  Without it such keys are an error.
+    """
     path = Path(path)
-    raw = load_json(path)
+    return load_job_dict(load_json(path), path, require, scene)
+
+
+def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None) -> Job:
+    """Validate a job given as a dict; relative file paths are relative to ``path``'s folder."""
+    path = Path(path)
     _check_keys(raw, TOP_KEYS, f"job file {path}")
     method = raw.get("method", "accuracy")
     if method not in METHODS:
@@ -170,11 +208,16 @@ def load_job(path, require: str | None = None) -> Job:
     tspec = raw.get("targets")
     if tspec is None:
         raise InputError(f"job file {path}: \"targets\" is missing")
-    _check_keys(tspec, {"csv"}, "job \"targets\"")
-    if "csv" not in tspec or not isinstance(tspec["csv"], str):
-        raise InputError("job \"targets\" needs \"csv\": the path of a CSV with header x,y,z,nx,ny,nz")
-    targets = Targets.from_csv((path.parent / tspec["csv"]))
-    intrinsics = parse_intrinsics(raw.get("camera", {}))
+    targets = parse_targets(tspec, path.parent, scene)
+    if "template_camera" in raw:
+        if "camera" in raw:
+            raise InputError("job: give either \"camera\" (intrinsics) or \"template_camera\", not both")
+        if scene is None:
+            raise InputError(f"job template_camera {NEEDS_BLENDER}")
+        intrinsics = scene.intrinsics(raw["template_camera"])
+    else:
+        intrinsics = parse_intrinsics(raw.get("camera", {}))
+
     model = AccuracyModel(
         targets,
         max_incidence=_number(raw.get("max_incidence", 80.0), "max_incidence"),
@@ -188,7 +231,14 @@ def load_job(path, require: str | None = None) -> Job:
         count = _number(raw["count"], "count", integer=True)
         if count < 1:
             raise InputError(f"count (number of cameras) must be at least 1, got {count}")
-    cameras = parse_cameras(raw["cameras"], sphere) if "cameras" in raw else []
+    cameras = []
+    if isinstance(raw.get("cameras"), dict):
+        _check_keys(raw["cameras"], {"collection", "objects"}, "job \"cameras\"")
+        if scene is None:
+            raise InputError(f"job cameras from a collection or objects {NEEDS_BLENDER}")
+        cameras = scene.cameras(raw["cameras"])
+    elif "cameras" in raw:
+        cameras = parse_cameras(raw["cameras"], sphere)
     opt = raw.get("optimiser", {})
     if not isinstance(opt, dict):
         raise InputError(f"job \"optimiser\" must be a JSON object, got {json.dumps(opt)}")

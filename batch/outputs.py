@@ -25,10 +25,10 @@ def _matrix_or_none(m):
 
 
 def camera_entries(job, cameras) -> list[dict]:
-    """cameras: [{name, rotation, center, (alpha, beta)}] → report rows."""
-    k = job.intrinsics
+    """cameras: [{name, rotation, center, (intrinsics), (alpha, beta)}] → report rows."""
     rows = []
     for cam in cameras:
+        k = cam.get("intrinsics", job.intrinsics)
         row = {"name": cam["name"], "location": np.asarray(cam["center"]).tolist(),
                "rotation": np.asarray(cam["rotation"]).tolist(), "focal_px": k.focal_px,
                "principal_point": list(k.principal_point), "resolution": list(k.resolution)}
@@ -36,6 +36,22 @@ def camera_entries(job, cameras) -> list[dict]:
             row["alpha"], row["beta"] = float(cam["alpha"]), float(cam["beta"])
         rows.append(row)
     return rows
+
+
+def versions() -> dict:
+    import platform
+
+    import scipy
+
+    v = {"camnet": core.__version__, "python": platform.python_version(), "numpy": np.__version__,
+         "scipy": scipy.__version__, "platform": platform.platform()}
+    try:
+        import bpy  # inside Blender, or the bpy wheel
+
+        v["blender"] = bpy.app.version_string
+    except ImportError:
+        pass
+    return v
 
 
 def accuracy_report(job, cameras, result: NetworkResult, command: str, extra: dict | None = None) -> dict:
@@ -51,7 +67,7 @@ def accuracy_report(job, cameras, result: NetworkResult, command: str, extra: di
         })
     sig = result.sigma_max[result.observable]
     report = {
-        "camnet": core.__version__, "command": command, "method": "accuracy",
+        "camnet": core.__version__, "command": command, "method": "accuracy", "versions": versions(),
         "job": job.raw, "job_file": str(job.path),
         "settings": {"max_incidence": job.model.max_incidence, "noise": job.model.noise.to_json(),
                      "propagation": job.model.propagation, "criterion": job.model.criterion},
@@ -128,3 +144,37 @@ def write_cameras_csv(path, rows) -> None:
         for r in rows:
             w.writerow([r["name"], *map(repr, r["location"]), *(repr(v) for row in r["rotation"] for v in row),
                         repr(r["focal_px"]), *map(repr, r["principal_point"]), *r["resolution"]])
+
+
+def write_colmap(out: OutputFolder, rows) -> None:
+    """COLMAP text model (cameras.txt, images.txt, points3D.txt), one PINHOLE camera per camera.
+
+    COLMAP's conventions are camnet's: world-to-camera ``R`` (x right, y down, z forward), ``t = −R c``,
+    pixel coordinates with the image corner at (0, 0); quaternions are (w, x, y, z) with w ≥ 0.
+    """
+    from scipy.spatial.transform import Rotation
+
+    with open(out.path("cameras.txt"), "w") as fh:
+        fh.write("# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n")
+        fh.write(f"# Number of cameras: {len(rows)}\n")
+        for i, r in enumerate(rows, 1):
+            f = r["focal_px"]
+            cx, cy = r["principal_point"]
+            fh.write(f"{i} PINHOLE {r['resolution'][0]} {r['resolution'][1]} {f!r} {f!r} {cx!r} {cy!r}\n")
+    with open(out.path("images.txt"), "w") as fh:
+        fh.write("# Image list with two lines of data per image:\n"
+                 "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n#   POINTS2D[] as (X, Y, POINT3D_ID)\n")
+        fh.write(f"# Number of images: {len(rows)}, mean observations per image: 0\n")
+        for i, r in enumerate(rows, 1):
+            R = np.asarray(r["rotation"], dtype=float)
+            qx, qy, qz, qw = Rotation.from_matrix(R).as_quat()
+            if qw < 0:
+                qw, qx, qy, qz = -qw, -qx, -qy, -qz
+            t = -R @ np.asarray(r["location"], dtype=float)
+            name = str(r["name"]).replace(" ", "_")
+            pose = " ".join(repr(float(v)) for v in (qw, qx, qy, qz, *t))
+            fh.write(f"{i} {pose} {i} {name}.png\n\n")  # no 2D points: the second line is empty
+    with open(out.path("points3D.txt"), "w") as fh:
+        fh.write("# 3D point list with one line of data per point:\n"
+                 "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n"
+                 "# Number of points: 0, mean track length: 0\n")

@@ -161,3 +161,90 @@ def test_command_line_exit_codes_and_no_traceback(job_dir, tmp_path):
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
     p = subprocess.run([sys.executable, "-m", "batch", "optimise", "--help"], capture_output=True, text=True, env=env)
     assert p.returncode == 0 and "--out" in p.stdout
+
+
+def _sweep_files(tmp_path):
+    d = tmp_path / "sw"
+    shutil.copytree(PLANE4, d)
+    _edit(d / "optimise.json", optimiser={"name": "mga", "max_evaluations": 240})
+    (d / "sweep.json").write_text(json.dumps({"command": "optimise", "job": "optimise.json",
+                                              "grid": {"count": [2, 3], "optimiser.seed": [0, 1, 2]}}))
+    return d / "sweep.json"
+
+
+def test_sweep_serial_parallel_and_shards_agree(tmp_path, capsys):
+    sweep = _sweep_files(tmp_path)
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "serial"), "--quiet"]) == 0
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "par"), "--jobs", "2", "--quiet"]) == 0
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "sh"), "--shard", "1/2", "--quiet"]) == 0
+    partial = (tmp_path / "sh" / "summary.csv").read_text()
+    assert partial.count(",pending,") == 3 and partial.count(",done,") == 3
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "sh"), "--shard", "2/2", "--quiet"]) == 0
+    serial = (tmp_path / "serial" / "summary.csv").read_text()
+    assert serial.count(",done,") == 6
+    assert (tmp_path / "par" / "summary.csv").read_text() == serial
+    assert (tmp_path / "sh" / "summary.csv").read_text() == serial
+    rep = json.loads((tmp_path / "serial" / "case-0004" / "report.json").read_text())
+    assert len(rep["cameras"]) == 3 and rep["optimiser"]["seed"] == 1          # count 3, seed 1
+    # resume: nothing left to run, nothing rewritten
+    stamp = (tmp_path / "serial" / "case-0000" / "report.json").stat().st_mtime_ns
+    capsys.readouterr()
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "serial")]) == 0
+    assert "0 to run, 6 already done" in capsys.readouterr().err
+    assert (tmp_path / "serial" / "case-0000" / "report.json").stat().st_mtime_ns == stamp
+
+
+def test_sweep_bad_input(tmp_path, capsys):
+    sweep = _sweep_files(tmp_path)
+    spec = json.loads(sweep.read_text())
+    spec["grid"]["count"] = [2, 0]                     # one bad case stops the sweep before it starts
+    sweep.write_text(json.dumps(spec))
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert not (tmp_path / "o").exists()
+    assert "count" in capsys.readouterr().err
+    assert main(["sweep", str(_sweep_files(tmp_path / "x")), "--out", str(tmp_path / "o"), "--shard", "3/2"]) == 2
+
+
+def test_colmap_model(job_dir, tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    out = tmp_path / "out"
+    main(["evaluate", str(job_dir / "evaluate.json"), "--out", str(out), "--quiet"])
+    rep = json.loads((out / "report.json").read_text())
+    cams = [l for l in (out / "cameras.txt").read_text().splitlines() if not l.startswith("#")]
+    assert cams[0].split()[:4] == ["1", "PINHOLE", "1920", "1080"]
+    assert [float(v) for v in cams[0].split()[4:]] == [rep["cameras"][0]["focal_px"]] * 2 + [960.0, 540.0]
+    lines = [l for l in (out / "images.txt").read_text().splitlines() if not l.startswith("#")]
+    first = lines[0].split()
+    qw, qx, qy, qz, tx, ty, tz = map(float, first[1:8])
+    R = Rotation.from_quat([qx, qy, qz, qw]).as_matrix()
+    c = np.array(rep["cameras"][0]["location"])
+    assert np.allclose(R, rep["cameras"][0]["rotation"]) and np.allclose([tx, ty, tz], -R @ c)
+    # a target projects to the same pixel through the COLMAP model as through camnet's
+    from core import Intrinsics
+    from core.camera import project
+
+    parts = cams[0].split()
+    f, cx, cy = float(parts[4]), float(parts[6]), float(parts[7])
+    X = np.array(rep["targets"][0]["position"])
+    p = R @ X + np.array([tx, ty, tz])
+    k = Intrinsics(35, 36, 24, "HORIZONTAL", (1920, 1080))
+    uv, _ = project(X[None], np.array(rep["cameras"][0]["rotation"]), c, k)
+    assert np.allclose([f * p[0] / p[2] + cx, f * p[1] / p[2] + cy], uv[0], atol=1e-9)
+
+
+def test_killed_job_leaves_no_report(job_dir, tmp_path):
+    import signal
+    import time
+
+    _edit(job_dir / "optimise.json", optimiser={"name": "random", "max_evaluations": 10 ** 9})
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "batch", "optimise", str(job_dir / "optimise.json"), "--out",
+                          str(out), "--quiet"], env=env, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    p.send_signal(signal.SIGTERM)
+    p.wait(timeout=30)
+    assert p.returncode != 0
+    assert not (out / "report.json").exists()
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".out.")]
