@@ -41,14 +41,18 @@ class DEMinimax(Optimiser):
     def _setup(self):
         o = self.options
         dim = self.problem.dim
-        n = o["population"] if o["population"] is not None else max(24, min(200, 6 * dim))
+        if self.max_evaluations is None and self.max_seconds is None:
+            self.max_evaluations = int(o["max_evaluations_default"])
+        # A small population and many generations win here (camera matching and the polish do the rest):
+        # measured on the six designs of the paper, 32 is best at ~4,500 evaluations and 48 at 20,000,
+        # for 3 to 16 cameras (bench/epoca_experiments.py).
+        budget = self.max_evaluations or int(o["max_evaluations_default"])
+        n = o["population"] if o["population"] is not None else (32 if budget < 15000 else 48)
         if int(n) < 4:
             raise InputError(f"de-minimax population must be at least 4, got {n!r}")
         for key, lo, hi in (("F", 0.0, 2.0), ("CR", 0.0, 1.0), ("pbest", 0.0, 1.0)):
             if not lo < float(o[key]) <= hi:
                 raise InputError(f"de-minimax {key} must be in ({lo}, {hi}], got {o[key]!r}")
-        if self.max_evaluations is None and self.max_seconds is None:
-            self.max_evaluations = int(o["max_evaluations_default"])
         self.n = int(n)
         self.group = getattr(self.problem, "group_size", 1)
         self.cells = dim // self.group
