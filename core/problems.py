@@ -61,6 +61,10 @@ class AccuracyProblem:
     def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
         return self.model.network_values(self.cameras(x))
 
+    def target_values(self, x) -> np.ndarray:
+        """(P, T) per-target criterion, inf where unobservable: the network's value is the row maximum."""
+        return self.model.target_values(self.cameras(x))
+
     def network(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (M, 3, 3), centre (M, 3)) of one network."""
         x = np.asarray(x, dtype=float).reshape(self.count, 2)

@@ -17,7 +17,8 @@ notion of permutation-invariant variables.
 Local stage — the objective is a max over targets, so the polish solves the epigraph form
 ``min t  s.t.  log c_j(x) ≤ t  for every target j`` with scipy's SLSQP, from the best few distinct networks,
 with forward-difference Jacobians computed as one population evaluation.  A polished network is kept only if
-the exact model says it is better.
+the exact model says it is better.  The problem supplies the c_j through ``target_values(x) -> (P, K)``
+(whose row maximum is the network's value); problems without it are not polished.
 """
 from __future__ import annotations
 
@@ -69,7 +70,7 @@ class DEMinimax(Optimiser):
         # evaluations kept back for the polish when an evaluation budget is set
         per_polish = int(o["polish_iterations"]) * (dim + 1) * 2
         self._polish_reserve = 0
-        if o["polish"] and self.max_evaluations is not None:
+        if o["polish"] and hasattr(self.problem, "target_values") and self.max_evaluations is not None:
             self._polish_reserve = min(int(0.3 * self.max_evaluations), int(o["polish_starts"]) * per_polish)
 
     @staticmethod
@@ -144,7 +145,8 @@ class DEMinimax(Optimiser):
         remaining = self.remaining_evaluations
         reserve_hit = remaining is not None and remaining <= self._polish_reserve
         if self.stale >= int(o["patience"]) or reserve_hit:
-            if o["polish"] and self.best_unobs == 0 and (remaining is None or remaining > 0):
+            can_polish = o["polish"] and hasattr(self.problem, "target_values")
+            if can_polish and self.best_unobs == 0 and (remaining is None or remaining > 0):
                 self.stage = "polish"
                 self._polish_reason = ("differential evolution stalled" if self.stale >= int(o["patience"])
                                        else "evaluation budget nearly spent")
@@ -195,7 +197,7 @@ class DEMinimax(Optimiser):
                 if self.remaining_evaluations is not None and self.remaining_evaluations < dim + 1:
                     raise _Exhausted
                 pts = np.vstack([x, x + h * np.eye(dim)])
-                tv = problem.model.target_values(problem.cameras(self.fold(pts)))
+                tv = problem.target_values(self.fold(pts))
                 self.nfev += len(pts)
                 with np.errstate(divide="ignore", invalid="ignore"):  # unobservable: inf, handled below
                     lc = np.log(tv)

@@ -1,0 +1,189 @@
+"""Questions users ask of a network: how many cameras for a tolerance, what if one fails, how sensitive is it
+to mounting error.
+
+* :func:`fewest_cameras` — He et al.'s two-level idea applied to accuracy: for N = 2, 3, … up to ``n_max``,
+  optimise the best N-camera network and stop at the first N whose worst target meets the required σ
+  (``sigma_max = √λ_max(Λ_P) ≤ σ_req`` for every target, so the search optimises the ``max_eigenvalue``
+  criterion, whose value is ``max_j sigma_max_j²``).  Reports the criterion for every count tried.
+* :class:`LoseOneCamera` — a problem wrapper judging a network by its worst case after losing any one camera
+  (N − 1 robustness); usable by every optimiser.
+* :func:`mounting_sensitivity` — Monte Carlo over mounting errors (each camera displaced uniformly within
+  ``position_tolerance`` per axis and rotated about a random axis by up to ``angle_tolerance``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .accuracy import AccuracyModel, CameraBatch
+from .errors import InputError
+from .problems import AccuracyProblem
+
+
+@dataclass
+class CountRow:
+    count: int
+    value: float           # criterion of the best network found (inf: infeasible)
+    unobservable: int
+    sigma_max: float       # worst target's sigma_max (inf: infeasible)
+    meets: bool
+    x: np.ndarray
+    evaluations: int
+
+
+@dataclass
+class FewestResult:
+    sigma_required: float
+    count: int | None          # fewest cameras meeting the tolerance, None if none up to n_max
+    x: np.ndarray | None       # the best network at that count
+    rows: list = field(default_factory=list)
+    message: str = ""
+
+
+def fewest_cameras(problem: AccuracyProblem, sigma_required: float, n_max: int, method: str = "default",
+                   seed: int = 0, n_min: int = 2, full_curve: bool = False, callback=None,
+                   **optimiser_options) -> FewestResult:
+    """Smallest camera count whose best network has every target's sigma_max ≤ ``sigma_required``.
+
+    ``problem`` gives the targets, sphere, intrinsics and model settings (its count is ignored); the search
+    judges networks by ``max_eigenvalue``.  With ``full_curve`` it goes on to ``n_max`` for the plot of accuracy
+    against the number of cameras.  ``callback(row)`` sees each count as it is done.
+    """
+    from .optimise import minimise
+
+    if not np.isfinite(sigma_required) or sigma_required <= 0:
+        raise InputError(f"required sigma must be a positive length, got {sigma_required!r}")
+    if isinstance(n_max, bool) or not float(n_max).is_integer() or n_max < max(1, n_min):
+        raise InputError(f"maximum camera count n* must be a whole number ≥ {max(1, n_min)}, got {n_max!r}")
+    m = problem.model
+    model = AccuracyModel(m.targets, m.max_incidence, m.noise, m.propagation, "max_eigenvalue", m.occluder)
+    out = FewestResult(float(sigma_required), None, None)
+    for count in range(int(n_min), int(n_max) + 1):
+        sub = replace(problem, model=model, count=count)
+        res = minimise(sub, method, seed=seed, **optimiser_options)
+        sigma = float(np.sqrt(res.fun)) if res.unobservable == 0 else float("inf")
+        row = CountRow(count, res.fun, res.unobservable, sigma, sigma <= sigma_required, res.x, res.nfev)
+        out.rows.append(row)
+        if callback is not None:
+            callback(row)
+        if row.meets and out.count is None:
+            out.count, out.x = count, res.x
+            if not full_curve:
+                break
+    if out.count is None:
+        best = min(out.rows, key=lambda r: (r.unobservable, r.value))
+        out.message = (f"no network of up to {n_max} cameras meets sigma ≤ {sigma_required:g}; the best found has "
+                       f"sigma_max {best.sigma_max:g} with {best.count} cameras")
+    else:
+        out.message = f"{out.count} cameras meet sigma ≤ {sigma_required:g}"
+    return out
+
+
+class LoseOneCamera:
+    """A problem judged by its worst case after losing any one camera (N − 1).
+
+    Wraps an :class:`AccuracyProblem`; each network of M cameras becomes M networks of M − 1 cameras, all
+    evaluated in one population pass, and the network's value is the worst of them (lexicographically by
+    unobservable count, then value).
+    """
+
+    def __init__(self, problem: AccuracyProblem):
+        if problem.count < 3:
+            raise InputError("losing one camera needs at least 3 cameras (2 are needed to triangulate)")
+        self.base = problem
+        self.dim, self.bounds, self.periodic = problem.dim, problem.bounds, problem.periodic
+        self.group_size, self.count = problem.group_size, problem.count
+        self.model, self.intrinsics, self.sphere = problem.model, problem.intrinsics, problem.sphere
+        m = problem.count
+        self._keep = np.array([[j for j in range(m) if j != i] for i in range(m)])   # (M, M-1)
+
+    def _expand(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float).reshape(-1, self.count, 2)
+        return x[:, self._keep].reshape(-1, (self.count - 1) * 2)                    # (P*M, 2(M-1))
+
+    def cameras(self, x) -> CameraBatch:
+        sub = replace(self.base, count=self.count - 1)
+        return sub.cameras(self._expand(x))
+
+    def evaluate(self, x):
+        values, unobs = self.base.model.network_values(self.cameras(x))
+        p = len(np.atleast_2d(x))
+        values = values.reshape(p, self.count)
+        unobs = unobs.reshape(p, self.count)
+        worst_unobs = unobs.max(axis=1)
+        worst_value = np.where(unobs == worst_unobs[:, None], values, -np.inf).max(axis=1)
+        return worst_value, worst_unobs
+
+    def target_values(self, x) -> np.ndarray:
+        """(P, M·T): every target's criterion in every one-camera-short network (for minimax polishing)."""
+        p = len(np.atleast_2d(x))
+        return self.base.model.target_values(self.cameras(x)).reshape(p, -1)
+
+    def network(self, x):
+        return self.base.network(x)
+
+    def result(self, x):
+        return self.base.result(x)
+
+
+def n_minus_one(model: AccuracyModel, rotation, center, intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """Criterion value and unobservable count of the network with camera i removed, for every i."""
+    rotation = np.asarray(rotation, dtype=float)
+    center = np.asarray(center, dtype=float)
+    m = len(center)
+    if m < 2:
+        raise InputError("losing one camera needs at least 2 cameras")
+    keep = np.array([[j for j in range(m) if j != i] for i in range(m)])
+    if isinstance(intrinsics, (list, tuple)):  # per-camera intrinsics: M small networks, one by one
+        results = [model.evaluate_network(rotation[row], center[row], [intrinsics[j] for j in row]) for row in keep]
+        return np.array([r.value for r in results]), np.array([r.unobservable for r in results])
+    return model.network_values(CameraBatch.from_poses(rotation[keep], center[keep], intrinsics))
+
+
+@dataclass
+class Sensitivity:
+    nominal: float
+    values: np.ndarray        # (samples,) criterion per perturbed network (inf: infeasible)
+    unobservable: np.ndarray  # (samples,)
+    worst: float
+    median: float
+    p95: float
+    spread: float             # standard deviation of the finite values
+    infeasible_fraction: float
+
+
+def _random_rotations(rng, n, max_angle_rad):
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = rng.uniform(0.0, max_angle_rad, n)
+    K = np.zeros((n, 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K = K - K.transpose(0, 2, 1)
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * K + (1 - c) * (K @ K)      # Rodrigues
+
+
+def mounting_sensitivity(model: AccuracyModel, rotation, center, intrinsics, position_tolerance: float,
+                         angle_tolerance_deg: float, samples: int = 200, seed: int = 0) -> Sensitivity:
+    """The criterion under random mounting errors of every camera (one population pass of ``samples``)."""
+    if not (np.isfinite(position_tolerance) and position_tolerance >= 0):
+        raise InputError(f"position tolerance must be ≥ 0, got {position_tolerance!r}")
+    if not (np.isfinite(angle_tolerance_deg) and 0 <= angle_tolerance_deg < 90):
+        raise InputError(f"angle tolerance must be in [0, 90) degrees, got {angle_tolerance_deg!r}")
+    if samples < 1:
+        raise InputError(f"samples must be at least 1, got {samples!r}")
+    rng = np.random.default_rng(seed)
+    rotation = np.asarray(rotation, dtype=float)
+    center = np.asarray(center, dtype=float)
+    m = len(center)
+    dc = rng.uniform(-position_tolerance, position_tolerance, (samples, m, 3))
+    dr = _random_rotations(rng, samples * m, np.radians(angle_tolerance_deg)).reshape(samples, m, 3, 3)
+    # the camera turns about its own centre: world-to-camera rows R' = R Δᵀ for a world-frame turn Δ
+    rot = rotation[None] @ dr.transpose(0, 1, 3, 2)
+    values, unobs = model.network_values(CameraBatch.from_poses(rot, center[None] + dc, intrinsics))
+    nominal = model.network_values(CameraBatch.from_poses(rotation[None], center[None], intrinsics))[0][0]
+    finite = values[np.isfinite(values)]
+    return Sensitivity(float(nominal), values, unobs, float(values.max()),
+                       float(np.median(values)), float(np.percentile(values, 95)),
+                       float(finite.std()) if len(finite) else float("nan"), float(np.mean(~np.isfinite(values))))
