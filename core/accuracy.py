@@ -267,8 +267,34 @@ class AccuracyModel:
         self.propagation = propagation
         self.criterion = criterion
         self.occluder = occluder
+        self._occlusion_cache: dict = {}
 
     # ---------------------------------------------------------------- the vectorised core
+    def _blocked(self, centers: np.ndarray, target_idx: np.ndarray) -> np.ndarray:
+        """Occlusion of (camera centre, target) pairs, through a cache keyed by camera centre.
+
+        Occlusion depends on the centre only (not on the orientation), so each new centre is ray-cast once
+        against every target and kept: a fixed set of candidate positions (the MGA's binary grid, a user's
+        rig, a sweep) is never ray-cast twice.  The cache holds at most ~50 MB.
+        """
+        uniq, inverse = np.unique(centers, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
+        out = np.empty(len(target_idx), dtype=bool)
+        T = len(self.targets)
+        for g, c in enumerate(uniq):  # loop over distinct camera centres, never over targets
+            key = c.tobytes()
+            mask = self._occlusion_cache.get(key)
+            if mask is None:
+                mask = self.occluder.segments_blocked(self.targets.positions, np.broadcast_to(c, (T, 3)))
+                if len(self._occlusion_cache) * T > 50_000_000:
+                    self._occlusion_cache.clear()
+                self._occlusion_cache[key] = mask
+            sel = order[bounds[g]:bounds[g + 1]]
+            out[sel] = mask[target_idx[sel]]
+        return out
+
     def _camera_terms(self, cams: CameraBatch) -> dict:
         """Per-camera quantities of one evaluation, computed once and shared by every block of targets."""
         P, M = cams.shape
@@ -308,7 +334,7 @@ class AccuracyModel:
         vis, cos_t, iz = geometric_visibility(x, y, z, nx, ny, nz, terms["bounds"], self.cos_max, sc)
         if self.occluder is not None and vis.any():
             p_idx, m_idx, t_idx = np.nonzero(vis)
-            blocked = self.occluder.segments_blocked(X[t_idx], cams.center[p_idx, m_idx])
+            blocked = self._blocked(cams.center[p_idx, m_idx], t_idx + t0)
             vis[p_idx[blocked], m_idx[blocked], t_idx[blocked]] = False
         views = np.count_nonzero(vis, axis=1)
         # step 3: noise weights and the camera-frame information, six numbers per (network, camera, target)

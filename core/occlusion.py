@@ -1,0 +1,182 @@
+"""Ray casting of target → camera segments against triangle meshes, accelerated, in numpy.
+
+:class:`MeshOccluder` implements the occluder seam of :mod:`core.visibility` (``segments_blocked``).  Its
+acceleration exploits what camera networks ask: many segments share an end point (the camera centre).  For
+each shared end point it builds a *cube map* of the scene seen from there: the six faces of a cube around
+the point, each a G x G grid of bins in the face's image plane; every triangle is clipped to the half-space in
+front of a face, projected, and listed in the bins its projected bounding box covers.  A segment then only
+meets the triangles of the bin its direction falls in, tested exactly (Möller–Trumbore).  The same test runs
+for every candidate, so the answers are those of the brute-force test (:class:`TriangleOccluder`), which is
+used for segments that share no end point.
+
+Written here because neither numpy nor scipy has a ray-casting acceleration structure; inside Blender the
+add-on can supply ``mathutils.bvhtree`` behind the same seam (a test checks that they agree).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .visibility import TriangleOccluder
+
+# the six cube faces as (rows of a rotation whose third row is the face's axis)
+_FACES = np.array([
+    [[0, 1, 0], [0, 0, 1], [1, 0, 0]], [[0, -1, 0], [0, 0, 1], [-1, 0, 0]],
+    [[0, 0, 1], [1, 0, 0], [0, 1, 0]], [[0, 0, -1], [1, 0, 0], [0, -1, 0]],
+    [[1, 0, 0], [0, 1, 0], [0, 0, 1]], [[-1, 0, 0], [0, 1, 0], [0, 0, -1]],
+], dtype=float)
+_EDGES = ((0, 1), (1, 2), (2, 0))
+
+
+class MeshOccluder:
+    """Occlusion by triangle meshes: ``vertices`` (V, 3), ``triangles`` (F, 3); hits closer than
+    ``ignore_near`` to a segment's start are ignored (the spec's ``1e-6 · scene size``)."""
+
+    def __init__(self, vertices, triangles, ignore_near: float, min_group: int = 64, pairs_per_chunk: int = 1 << 21):
+        self.brute = TriangleOccluder(vertices, triangles, ignore_near)
+        self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
+        self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        self.ignore_near = float(ignore_near)
+        self.min_group = int(min_group)
+        self.pairs_per_chunk = int(pairs_per_chunk)
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    def segments_blocked(self, starts, ends) -> np.ndarray:
+        starts = np.asarray(starts, dtype=float).reshape(-1, 3)
+        ends = np.asarray(ends, dtype=float).reshape(-1, 3)
+        out = np.zeros(len(starts), dtype=bool)
+        if len(starts) == 0 or self.n_triangles == 0:
+            return out
+        uniq, inverse, counts = np.unique(ends, axis=0, return_inverse=True, return_counts=True)
+        inverse = inverse.reshape(-1)
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.concatenate([[0], np.cumsum(counts)])
+        loose = []
+        for g, end in enumerate(uniq):  # a Python loop over cameras (tens), never over targets
+            idx = order[bounds[g]:bounds[g + 1]]
+            if len(idx) < self.min_group:
+                loose.append(idx)
+                continue
+            out[idx] = self._blocked_from(end, starts[idx])
+        if loose:
+            idx = np.concatenate(loose)
+            out[idx] = self.brute.segments_blocked(starts[idx], ends[idx])
+        return out
+
+    # ---------------------------------------------------------------- one end point, cube-map binning
+    def _blocked_from(self, end: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        out = np.zeros(len(starts), dtype=bool)
+        d = starts - end                                   # direction from the end point to each start
+        axis = np.argmax(np.abs(d), axis=1)                # cube face: major axis and its sign
+        face_of = 2 * axis + (d[np.arange(len(d)), axis] < 0)
+        rel = self.vertices - end
+        tri = self.triangles
+        for f in range(6):
+            sel = np.flatnonzero(face_of == f)
+            if len(sel) == 0:
+                continue
+            R = _FACES[f]
+            local = rel @ R.T                               # face frame: z along the face's axis
+            seg = d[sel] @ R.T
+            g, lists, starts_csr = self._bin_face(local[tri])
+            if g == 0:
+                continue
+            u = seg[:, 0] / seg[:, 2]
+            v = seg[:, 1] / seg[:, 2]
+            bx = np.clip(((u + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+            by = np.clip(((v + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+            b = by * g + bx
+            n_cand = starts_csr[b + 1] - starts_csr[b]
+            out[sel] = self._test_candidates(starts[sel], end, b, n_cand, starts_csr, lists)
+        return out
+
+    def _bin_face(self, corners: np.ndarray):
+        """Bin the triangles (F, 3 corners, 3) of one cube face; returns (G, triangle ids, CSR starts)."""
+        eps = 1e-9 * max(1.0, float(np.abs(corners).max()))
+        z = corners[..., 2]
+        front = z > eps
+        keep = front.any(axis=1)
+        if not keep.any():
+            return 0, None, None
+        corners, z, front = corners[keep], z[keep], front[keep]
+        ids = np.flatnonzero(keep)
+        # projected bounding box of the triangle clipped to z ≥ eps: its front corners and the points where
+        # its edges cross z = eps
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pu = np.where(front, corners[..., 0] / z, np.nan)
+            pv = np.where(front, corners[..., 1] / z, np.nan)
+            cu, cv = [pu], [pv]
+            for i, j in _EDGES:
+                zi, zj = z[:, i], z[:, j]
+                crosses = front[:, i] != front[:, j]
+                t = (eps - zi) / (zj - zi)
+                p = corners[:, i] + t[:, None] * (corners[:, j] - corners[:, i])
+                cu.append(np.where(crosses, p[:, 0] / eps, np.nan)[:, None])
+                cv.append(np.where(crosses, p[:, 1] / eps, np.nan)[:, None])
+        cu = np.concatenate(cu, axis=1)
+        cv = np.concatenate(cv, axis=1)
+        lo_u, hi_u = np.nanmin(cu, axis=1), np.nanmax(cu, axis=1)
+        lo_v, hi_v = np.nanmin(cv, axis=1), np.nanmax(cv, axis=1)
+        inside = (hi_u >= -1) & (lo_u <= 1) & (hi_v >= -1) & (lo_v <= 1)
+        if not inside.any():
+            return 0, None, None
+        ids, lo_u, hi_u, lo_v, hi_v = ids[inside], lo_u[inside], hi_u[inside], lo_v[inside], hi_v[inside]
+        # pad by rounding: a hit point projects where its ray's direction does, up to a few ulps
+        pad_u, pad_v = 1e-9 * (1 + np.abs(lo_u) + np.abs(hi_u)), 1e-9 * (1 + np.abs(lo_v) + np.abs(hi_v))
+        lo_u, hi_u, lo_v, hi_v = lo_u - pad_u, hi_u + pad_u, lo_v - pad_v, hi_v + pad_v
+        g = int(np.clip(np.sqrt(len(ids) / 2.0), 8, 1024))
+        x0 = np.clip(((lo_u + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+        x1 = np.clip(((hi_u + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+        y0 = np.clip(((lo_v + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+        y1 = np.clip(((hi_v + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+        # expand every triangle into the bins of its box (a pair list sorted by bin → CSR)
+        nx, ny = x1 - x0 + 1, y1 - y0 + 1
+        n = nx * ny
+        owner = np.repeat(np.arange(len(ids)), n)
+        k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+        bins = (y0[owner] + k // nx[owner]) * g + x0[owner] + k % nx[owner]
+        order = np.argsort(bins, kind="stable")
+        lists = ids[owner[order]]
+        starts_csr = np.searchsorted(bins[order], np.arange(g * g + 1))
+        return g, lists, starts_csr
+
+    def _test_candidates(self, starts, end, b, n_cand, starts_csr, lists) -> np.ndarray:
+        """Exact segment-triangle tests of each segment against the triangles of its bin, in chunks."""
+        out = np.zeros(len(starts), dtype=bool)
+        csum = np.cumsum(n_cand)
+        total = int(csum[-1]) if len(csum) else 0
+        if total == 0:
+            return out
+        v = self.vertices
+        tri = self.triangles
+        s0 = 0
+        while s0 < len(starts):
+            # as many segments as fit in one chunk of candidate pairs
+            base = csum[s0 - 1] if s0 else 0
+            s1 = int(np.searchsorted(csum, base + self.pairs_per_chunk, side="right"))
+            s1 = max(s1, s0 + 1)
+            cnt = n_cand[s0:s1]
+            seg_idx = np.repeat(np.arange(s0, s1), cnt)
+            k = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            cand = lists[starts_csr[b[seg_idx]] + k]
+            o = starts[seg_idx]
+            dvec = end - o
+            p0 = v[tri[cand, 0]]
+            e1 = v[tri[cand, 1]] - p0
+            e2 = v[tri[cand, 2]] - p0
+            pvec = np.cross(dvec, e2)
+            det = np.einsum("ij,ij->i", pvec, e1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / det
+                tvec = o - p0
+                uu = np.einsum("ij,ij->i", tvec, pvec) * inv
+                qvec = np.cross(tvec, e1)
+                vv = np.einsum("ij,ij->i", dvec, qvec) * inv
+                t = np.einsum("ij,ij->i", qvec, e2) * inv
+                near = self.ignore_near / np.linalg.norm(dvec, axis=1)
+            hit = (np.abs(det) > 1e-300) & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (t > near) & (t < 1)
+            out[np.unique(seg_idx[hit])] = True
+            s0 = s1
+        return out

@@ -1,0 +1,86 @@
+import numpy as np
+import pytest
+
+from core import AccuracyModel, Targets, ViewingSphere
+from core.meshes import Mesh
+from core.occlusion import MeshOccluder
+from core.visibility import TriangleOccluder
+
+from .conftest import WORKED_INTRINSICS
+
+
+def _soup(rng, n):
+    centres = rng.uniform(-1, 1, (n, 3))
+    return (centres[:, None, :] + rng.normal(0, 0.08, (n, 3, 3))).reshape(-1, 3), np.arange(3 * n).reshape(n, 3)
+
+
+def test_accelerated_equals_brute_force_on_random_segments():
+    rng = np.random.default_rng(5)
+    verts, tris = _soup(rng, 1500)
+    fast = MeshOccluder(verts, tris, ignore_near=1e-6)
+    slow = TriangleOccluder(verts, tris, ignore_near=1e-6)
+    # 10,000 segments: 8 "cameras" shared by 1,200 segments each (the accelerated path), 400 loose ones
+    cams = rng.uniform(-2.5, 2.5, (8, 3))
+    starts = rng.uniform(-1.2, 1.2, (10_000, 3))
+    ends = np.vstack([np.repeat(cams, 1200, axis=0), rng.uniform(-2.5, 2.5, (400, 3))])
+    a = fast.segments_blocked(starts, ends)
+    b = slow.segments_blocked(starts, ends)
+    assert 0.2 < b.mean() < 0.9  # a real mix of blocked and free segments
+    assert np.array_equal(a, b)
+    # segments that start on a triangle are not blocked by it (hits near the start are ignored)
+    on = verts[tris[:50]].mean(axis=1)
+    assert np.array_equal(fast.segments_blocked(on, np.broadcast_to(cams[0], on.shape)),
+                          slow.segments_blocked(on, np.broadcast_to(cams[0], on.shape)))
+
+
+def _box(lo, hi):
+    x0, y0, z0 = lo
+    x1, y1, z1 = hi
+    v = [[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0], [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]]
+    f = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+    m = Mesh.from_polygons(v, f)
+    return m.vertices, m.triangles()
+
+
+def test_target_behind_a_box():
+    """A wall stands between the target and two of three cameras: unobservable; move one camera: observable."""
+    target = Targets.from_arrays([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
+    wall_v, wall_t = _box((0.15, -1.0, 0.05), (0.25, 1.0, 2.0))  # a tall thin box on the +x side
+    occ = MeshOccluder(wall_v, wall_t, ignore_near=1e-6)
+    sphere = ViewingSphere(radius=2.0)
+    model = AccuracyModel(target, occluder=occ)
+    R, c = sphere.poses(np.array([45.0, 45.0, 45.0]), np.array([0.0, 20.0, 180.0]))  # two behind the wall
+    res = model.evaluate_network(R, c, WORKED_INTRINSICS)
+    assert res.visible[:, 0].tolist() == [False, False, True] and res.unobservable == 1
+    free = AccuracyModel(target).evaluate_network(R, c, WORKED_INTRINSICS)
+    assert free.unobservable == 0
+    R2, c2 = sphere.poses(np.array([45.0, 45.0, 45.0]), np.array([0.0, 120.0, 180.0]))  # one camera moves
+    res2 = model.evaluate_network(R2, c2, WORKED_INTRINSICS)
+    assert res2.visible[:, 0].tolist() == [False, True, True] and res2.unobservable == 0
+    # the cache: a centre seen before is not ray-cast again, and gives the same answer
+    assert len(model._occlusion_cache) == 4
+    again = model.evaluate_network(R2, c2, WORKED_INTRINSICS)
+    assert len(model._occlusion_cache) == 4 and again.value == res2.value
+
+
+def test_population_with_occluder_matches_one_by_one():
+    rng = np.random.default_rng(2)
+    g = np.linspace(-0.5, 0.5, 6)
+    X, Y = np.meshgrid(g, g)
+    targets = Targets.from_arrays(np.c_[X.ravel(), Y.ravel(), np.zeros(36)], np.tile([0, 0, 1.0], (36, 1)))
+    post_v, post_t = _box((-0.1, -0.1, 0.0), (0.1, 0.1, 0.6))
+    model = AccuracyModel(targets, occluder=MeshOccluder(post_v, post_t, 1e-6))
+    sphere = ViewingSphere(radius=2.0, alpha_max=70)
+    al, be = rng.uniform(20, 70, (6, 5)), rng.uniform(0, 360, (6, 5))
+    R, c = sphere.poses(al, be)
+    from core import CameraBatch
+    values, unobs = model.network_values(CameraBatch.from_poses(R, c, WORKED_INTRINSICS))
+    for p in range(6):
+        one = AccuracyModel(targets, occluder=TriangleOccluder(post_v, post_t, 1e-6)).evaluate_network(
+            R[p], c[p], WORKED_INTRINSICS)
+        assert unobs[p] == one.unobservable
+        if one.unobservable == 0:
+            assert values[p] == pytest.approx(one.value, rel=1e-12)
+    hidden = AccuracyModel(targets).visibility(CameraBatch.from_poses(R, c, WORKED_INTRINSICS)).sum() - \
+        model.visibility(CameraBatch.from_poses(R, c, WORKED_INTRINSICS)).sum()
+    assert hidden > 0  # the post really hides some pairs
