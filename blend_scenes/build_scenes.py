@@ -1,0 +1,194 @@
+"""Rebuild the bundled .blend scenes and their job files.
+
+Run with the oldest supported Blender, so the files open in 3.4 and 5.0 alike::
+
+    blender -b --factory-startup --python blend_scenes/build_scenes.py
+
+Each scene holds real meshes whose target vertices are in a vertex group named ``targets``, a template camera
+``Camera`` (35 mm on a 36 mm sensor, HORIZONTAL fit, 1920x1080 render) and a light.  The paper's six designs
+come from core/designs.py, so the scenes and the benchmarks describe the same experiments.
+"""
+import json
+import sys
+from pathlib import Path
+
+import bmesh
+import bpy
+import numpy as np
+from mathutils import Vector
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # a build script run by Blender: it needs the repository's core
+
+from core.designs import CUBE_FACES, design  # noqa: E402
+
+
+def empty_scene():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.render.resolution_percentage = 100
+    scene.unit_settings.system = "METRIC"
+    return scene
+
+
+def add_template_camera(scene, location=(3.0, -3.0, 2.5)):
+    cam = bpy.data.cameras.new("Camera")
+    cam.lens, cam.sensor_width, cam.sensor_height, cam.sensor_fit = 35.0, 36.0, 24.0, "HORIZONTAL"
+    obj = bpy.data.objects.new("Camera", cam)
+    obj.location = location
+    direction = Vector((0.0, 0.0, 0.3)) - obj.location
+    obj.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    light = bpy.data.lights.new("Sun", "SUN")
+    light.energy = 3.0
+    lobj = bpy.data.objects.new("Sun", light)
+    lobj.rotation_euler = (0.6, 0.2, 0.8)
+    scene.collection.objects.link(lobj)
+    return obj
+
+
+def mesh_object(scene, name, verts, faces, target_mask):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
+    me.update()
+    obj = bpy.data.objects.new(name, me)
+    scene.collection.objects.link(obj)
+    group = obj.vertex_groups.new(name="targets")
+    group.add([int(i) for i in np.flatnonzero(target_mask)], 1.0, "REPLACE")
+    return obj
+
+
+def grid_lines(n, inset=0.1):
+    """Grid lines of one face: the targets' lines plus the face's edges (targets are vertices)."""
+    inner = np.linspace(-0.5 + inset, 0.5 - inset, n)
+    return np.unique(np.concatenate([[-0.5], inner, [0.5]])), inner
+
+
+def plate(scene, n=5, half=0.5, margin=0.1):
+    inner = np.linspace(-half, half, n)
+    lines = np.concatenate([[-half - margin], inner, [half + margin]])
+    k = len(lines)
+    X, Y = np.meshgrid(lines, lines)
+    verts = np.c_[X.ravel(), Y.ravel(), np.zeros(k * k)]
+    faces = [(j * k + i, j * k + i + 1, (j + 1) * k + i + 1, (j + 1) * k + i) for j in range(k - 1) for i in range(k - 1)]
+    mask = np.isin(np.round(X.ravel(), 9), np.round(inner, 9)) & np.isin(np.round(Y.ravel(), 9), np.round(inner, 9))
+    return mesh_object(scene, "Plate", verts, faces, mask)
+
+
+def cube(scene, target_faces, n):
+    """A closed unit cube on z = 0 whose faces are gridded so that every target is a vertex."""
+    lines, inner = grid_lines(n)
+    bm = bmesh.new()
+    targets = []
+    for face, (c, nrm, u, v) in CUBE_FACES.items():
+        c, u, v = np.array(c), np.array(u), np.array(v)
+        k = len(lines)
+        vs = [[bm.verts.new(tuple(c + a * u + b * v)) for a in lines] for b in lines]
+        for j in range(k - 1):
+            for i in range(k - 1):
+                bm.faces.new((vs[j][i], vs[j][i + 1], vs[j + 1][i + 1], vs[j + 1][i]))
+        if face in target_faces:
+            targets += [tuple(c + a * u + b * v) for a in inner for b in inner]
+    bottom = (np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0]))
+    k = len(lines)
+    vs = [[bm.verts.new(tuple(bottom[0] + a * bottom[1] + b * bottom[2])) for a in lines] for b in lines]
+    for j in range(k - 1):
+        for i in range(k - 1):
+            bm.faces.new((vs[j][i], vs[j][i + 1], vs[j + 1][i + 1], vs[j + 1][i]))
+    bmesh.ops.remove_doubles(bm, verts=bm.verts, dist=1e-6)
+    bmesh.ops.recalc_face_normals(bm, faces=bm.faces)
+    me = bpy.data.meshes.new("Box")
+    bm.to_mesh(me)
+    bm.free()
+    obj = bpy.data.objects.new("Box", me)
+    scene.collection.objects.link(obj)
+    coords = np.array([v.co[:] for v in me.vertices])
+    want = np.array(targets)
+    mask = np.zeros(len(coords), dtype=bool)
+    for t in want:
+        mask |= np.linalg.norm(coords - t, axis=1) < 1e-6
+    assert mask.sum() == len(want), (mask.sum(), len(want))
+    group = obj.vertex_groups.new(name="targets")
+    group.add([int(i) for i in np.flatnonzero(mask)], 1.0, "REPLACE")
+    return obj
+
+
+def job(path, name, objects, d, command, extra=None):
+    spec = {"method": "accuracy", "name": name,
+            "targets": {"objects": objects, "source": {"vertex_group": "targets"}},
+            "template_camera": "Camera",
+            "sphere": {"center": "auto", "radius": d.sphere.radius, "alpha_min": d.sphere.alpha_min,
+                       "alpha_max": d.sphere.alpha_max},
+            "max_incidence": 80, "noise": "anisotropic", "propagation": "gauss-markov", "criterion": "max_variance"}
+    if command == "optimise":
+        spec["count"] = d.count
+        spec["optimiser"] = {"name": "default", "seed": 0}
+    spec.update(extra or {})
+    path.write_text(json.dumps(spec, indent=1) + "\n")
+
+
+def add_rig(scene, sphere_center, radius, angles, name="Rig"):
+    """The classic hand-placed network (cameras at cube corners) in a collection of its own."""
+    coll = bpy.data.collections.new(name)
+    scene.collection.children.link(coll)
+    for i, (a, b) in enumerate(angles):
+        cam = bpy.data.cameras.new(f"{name}.{i + 1}")
+        cam.lens, cam.sensor_width, cam.sensor_height, cam.sensor_fit = 35.0, 36.0, 24.0, "HORIZONTAL"
+        obj = bpy.data.objects.new(f"{name}.{i + 1}", cam)
+        al, be = np.radians(a), np.radians(b)
+        obj.location = Vector(sphere_center) + radius * Vector((np.sin(al) * np.cos(be), np.sin(al) * np.sin(be),
+                                                                 np.cos(al)))
+        obj.rotation_euler = (Vector(sphere_center) - obj.location).to_track_quat("-Z", "Y").to_euler()
+        coll.objects.link(obj)
+
+
+def save(scene, name):
+    path = HERE / f"{name}.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True)
+    print(f"camnet: wrote {path}")
+
+
+def main():
+    classic = [(54.7356, b) for b in (45.0, 135.0, 225.0, 315.0)]
+    for key, name in (("a", "plane3"), ("b", "plane4")):
+        d = design(key)
+        scene = empty_scene()
+        plate(scene)
+        add_template_camera(scene)
+        if key == "b":
+            add_rig(scene, (0.0, 0.0, 0.0), 2.0, classic)
+            job(HERE / f"{name}.evaluate.json", "the classic four-camera network in collection Rig", ["Plate"], d,
+                "evaluate", {"cameras": {"collection": "Rig"}})
+        job(HERE / f"{name}.optimise.json", d.title, ["Plate"], d, "optimise")
+        save(scene, name)
+    for key, name in (("c", "two_planes"), ("d", "box_three_faces_16"), ("e", "box_opposite_faces"),
+                      ("f", "box_three_faces")):
+        d = design(key)
+        scene = empty_scene()
+        cube(scene, d.faces, d.grid)
+        add_template_camera(scene, location=(4.0, -4.0, 3.5))
+        job(HERE / f"{name}.optimise.json", d.title, ["Box"], d, "optimise")
+        save(scene, name)
+    # a realistic object: Suzanne, targets on the vertices of its face (the side looking at -Y)
+    scene = empty_scene()
+    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(0.0, 0.0, 0.6))
+    obj = bpy.context.active_object
+    obj.name = "Suzanne"
+    me = obj.data
+    normals = np.array([v.normal[:] for v in me.vertices])
+    front = np.flatnonzero(normals[:, 1] < -0.35)
+    obj.vertex_groups.new(name="targets").add([int(i) for i in front], 1.0, "REPLACE")
+    add_template_camera(scene, location=(1.5, -3.5, 1.5))
+    suz = {"method": "accuracy", "name": f"Suzanne's face: {len(front)} targets, 8 cameras in front",
+           "targets": {"objects": ["Suzanne"], "source": {"vertex_group": "targets"}},
+           "template_camera": "Camera",
+           "sphere": {"center": "auto", "radius": 3.0, "alpha_min": 0, "alpha_max": 75, "axis": [0, -1, 0]},
+           "count": 8, "max_incidence": 80, "noise": "anisotropic", "propagation": "gauss-markov",
+           "criterion": "max_variance", "optimiser": {"name": "default", "seed": 0}}
+    (HERE / "suzanne.optimise.json").write_text(json.dumps(suz, indent=1) + "\n")
+    save(scene, "suzanne")
+
+
+main()
