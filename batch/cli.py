@@ -5,11 +5,13 @@ Exit status: 0 on success, 2 on a user mistake (one line on stderr, no traceback
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -146,8 +148,55 @@ def write(outcome: Outcome, out_dir, plots: bool = True, extra_writers=()) -> No
         out.write_json("report.json", outcome.report)
 
 
+def run_detectability(args, raw, command, scene=None) -> int:
+    from core.camera import look_at_rotation
+
+    from . import detect_jobs
+
+    t0 = time.perf_counter()
+    job = detect_jobs.load_detect_job(raw, Path(args.job), require=command, scene=scene)
+    data = detect_jobs.run(job, command)
+    intrinsics = jobs.parse_intrinsics(raw.get("camera", {}))
+    rows = []
+    for i, c in enumerate(data.get("camera_positions") or []):
+        c = np.asarray(c)
+        rows.append({"name": f"camnet.{i + 1:03d}", "location": c.tolist(),
+                     "rotation": look_at_rotation(c, np.zeros(3)).tolist(), "focal_px": intrinsics.focal_px,
+                     "principal_point": list(intrinsics.principal_point), "resolution": list(intrinsics.resolution)})
+    report = {"camnet": outputs.core.__version__, "command": command, "method": "detectability",
+              "versions": outputs.versions(), "job": raw, "job_file": str(args.job), "detectability": data,
+              "cameras": rows, "cameras_frame": "relative to the location sphere's centre (see objects[].sphere_center)",
+              "timing": {"seconds": time.perf_counter() - t0}}
+    with outputs.OutputFolder(args.out) as out:
+        if rows:
+            outputs.write_cameras_csv(out.path("cameras.csv"), rows)
+            outputs.write_colmap(out, rows)
+        if command == "optimise" and not getattr(args, "no_plots", False):
+            detect_jobs.curves_png(out.path("curves.png"), data)
+        out.write_json("report.json", report)
+    if not args.quiet:
+        if command == "optimise":
+            what = (f"N_cm* = {data['n_cameras']}, γ* = {data['gamma']:.2f}°, G = {data['G']:.4f}, "
+                    f"J_dt = {data['J']:.4f}" if data["feasible"] else data["message"])
+        else:
+            what = f"G = {data['G']:.4f}, J_dt = {data['J']:.4f}"
+        print(f"camnet: {command} (detectability): {what}; report in {args.out}/report.json", file=sys.stderr)
+    return 0
+
+
+def _method(args, scene=None) -> tuple[str, dict]:
+    raw = jobs.load_json(args.job)
+    method = raw.get("method", "accuracy")
+    if method not in jobs.METHODS:
+        raise InputError(f"job method must be one of {', '.join(jobs.METHODS)}, got {json.dumps(method)}")
+    return method, raw
+
+
 def run_evaluate(args, scene=None, extra_writers=()) -> int:
-    job = jobs.load_job(args.job, require="evaluate", scene=scene)
+    method, raw = _method(args)
+    if method == "detectability":
+        return run_detectability(args, raw, "evaluate", scene)
+    job = jobs.load_job_dict(raw, Path(args.job), require="evaluate", scene=scene)
     outcome = evaluate(job)
     write(outcome, args.out, extra_writers=extra_writers)
     _say(args, outcome.report)
@@ -155,7 +204,10 @@ def run_evaluate(args, scene=None, extra_writers=()) -> int:
 
 
 def run_optimise(args, scene=None, extra_writers=()) -> int:
-    job = jobs.load_job(args.job, require="optimise", scene=scene)
+    method, raw = _method(args)
+    if method == "detectability":
+        return run_detectability(args, raw, "optimise", scene)
+    job = jobs.load_job_dict(raw, Path(args.job), require="optimise", scene=scene)
     outcome = optimise(job, seed=args.seed, quiet=args.quiet)
     write(outcome, args.out, plots=not args.no_plots, extra_writers=extra_writers)
     _say(args, outcome.report)

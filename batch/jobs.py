@@ -16,7 +16,7 @@ from core.placement import ViewingSphere
 from core.problems import AccuracyProblem
 from core.targets import Targets
 
-METHODS = ("accuracy",)
+METHODS = ("accuracy", "detectability")
 TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
             "propagation", "criterion", "optimiser", "ellipsoids", "name"}
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
@@ -203,8 +203,9 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
     path = Path(path)
     _check_keys(raw, TOP_KEYS, f"job file {path}")
     method = raw.get("method", "accuracy")
-    if method not in METHODS:
-        raise InputError(f"job method must be one of {', '.join(METHODS)}, got {json.dumps(method)}")
+    if method != "accuracy":
+        raise InputError(f"job method must be one of {', '.join(METHODS)}, got {json.dumps(method)}"
+                         if method not in METHODS else f"job method {method!r} is not an accuracy job")
     tspec = raw.get("targets")
     if tspec is None:
         raise InputError(f"job file {path}: \"targets\" is missing")
