@@ -139,7 +139,8 @@ class DEMinimax(Optimiser):
         self.record(self.values, self.unobs)
         score = self._score(self.best_value, self.best_unobs)
         improved = score[0] < self._last_score[0] or (
-            score[0] == self._last_score[0] and score[1] < self._last_score[1] * (1 - float(o["tol"])))
+            score[0] == self._last_score[0]
+            and score[1] < self._last_score[1] - float(o["tol"]) * abs(self._last_score[1]))  # any sign
         self.stale = 0 if improved else self.stale + 1
         self._last_score = min(score, self._last_score)
         remaining = self.remaining_evaluations
