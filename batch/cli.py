@@ -184,6 +184,36 @@ def run_detectability(args, raw, command, scene=None) -> int:
     return 0
 
 
+def run_stereo(args, raw, command) -> int:
+    from . import stereo_jobs
+
+    t0 = time.perf_counter()
+    job = stereo_jobs.load_stereo_job(raw, Path(args.job), require=command)
+    x, res, record = stereo_jobs.run(job, command, quiet=args.quiet)
+    data = res.to_json()
+    report = {"camnet": outputs.core.__version__, "command": command, "method": "stereo", "problem": job.kind,
+              "versions": outputs.versions(), "job": raw, "job_file": str(args.job), "stereo": data,
+              "timing": {"seconds": time.perf_counter() - t0}}
+    if record is not None:
+        report["optimiser"] = {k: v for k, v in record.items()}
+    title = (f"{job.kind}, {len(res.rigs)} rigs: objective {res.objective:.4g}, "
+             f"{'every requirement met' if res.feasible else f'{res.violations} constraint violations'}\n"
+             f"average resolution {res.average_resolution:.0f}, at the pivots {res.average_pivot_resolution:.0f}")
+    with outputs.OutputFolder(args.out) as out:
+        if not getattr(args, "no_plots", False):
+            stereo_jobs.map_png(out.path("resolution_map.png"), job.problem, res, title)
+            stereo_jobs.profiles_png(out.path("profiles.png"), job.problem, x, res)
+            if record is not None:
+                from . import plots
+                plots.convergence(out.path("convergence.png"), record["history"], record["name"])
+        out.write_json("report.json", report)
+    if not args.quiet:
+        print(f"camnet: {command} (stereo, {job.kind}): objective {res.objective:.6g}, "
+              f"{'feasible' if res.feasible else f'{res.violations} violations'}; report in {args.out}/report.json",
+              file=sys.stderr)
+    return 0
+
+
 def _method(args, scene=None) -> tuple[str, dict]:
     raw = jobs.load_json(args.job)
     method = raw.get("method", "accuracy")
@@ -196,6 +226,8 @@ def run_evaluate(args, scene=None, extra_writers=()) -> int:
     method, raw = _method(args)
     if method == "detectability":
         return run_detectability(args, raw, "evaluate", scene)
+    if method == "stereo":
+        return run_stereo(args, raw, "evaluate")
     job = jobs.load_job_dict(raw, Path(args.job), require="evaluate", scene=scene)
     outcome = evaluate(job)
     write(outcome, args.out, extra_writers=extra_writers)
@@ -207,6 +239,8 @@ def run_optimise(args, scene=None, extra_writers=()) -> int:
     method, raw = _method(args)
     if method == "detectability":
         return run_detectability(args, raw, "optimise", scene)
+    if method == "stereo":
+        return run_stereo(args, raw, "optimise")
     job = jobs.load_job_dict(raw, Path(args.job), require="optimise", scene=scene)
     outcome = optimise(job, seed=args.seed, quiet=args.quiet)
     write(outcome, args.out, plots=not args.no_plots, extra_writers=extra_writers)

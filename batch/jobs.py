@@ -16,7 +16,7 @@ from core.placement import ViewingSphere
 from core.problems import AccuracyProblem
 from core.targets import Targets
 
-METHODS = ("accuracy", "detectability")
+METHODS = ("accuracy", "detectability", "stereo")
 TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
             "propagation", "criterion", "optimiser", "ellipsoids", "name"}
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
