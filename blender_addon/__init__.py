@@ -1,0 +1,34 @@
+"""camnet for Blender: select target meshes, choose a camera count, click Optimise.
+
+camnet places real cameras where they measure the targets most accurately (Olague & Mohr's EPOCA model) and
+draws every target's uncertainty ellipsoid.  Sidebar: 3D Viewport > N > camnet.
+
+Runs as a legacy add-on on Blender 3.4+ (``bl_info``) and as an extension on 4.2+ (``blender_manifest.toml``
+beside this file).  The pure-Python ``core`` package is bundled inside the add-on by tools/build_addon.py.
+"""
+
+bl_info = {
+    "name": "camnet",
+    "author": "camnet developers",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "3D Viewport > Sidebar > camnet",
+    "description": "Place cameras that measure targets most accurately and draw their uncertainty ellipsoids",
+    "category": "3D View",
+}
+
+from . import dependencies, operators, panels, properties  # noqa: E402
+
+_modules = (properties, operators, panels)
+
+
+def register():
+    for module in _modules:
+        module.register()
+    if not dependencies.refresh():
+        print(dependencies.missing_message())
+
+
+def unregister():
+    for module in reversed(_modules):
+        module.unregister()

@@ -1,0 +1,59 @@
+"""scipy: Blender ships numpy but not scipy.
+
+The 4.2+ extension bundles scipy as a wheel (blender_manifest.toml); a legacy install on an older Blender
+needs it installed for Blender's Python.  Without it the model itself (numpy only) still works: Evaluate, the
+ellipsoids and Clear results; the optimisers need scipy (the de-minimax polish and camera matching, and
+core.optimise imports it as a whole).
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+WORKS_WITHOUT = "Evaluate, the ellipsoids and Clear results work without it; Optimise needs it"
+
+
+_available: bool | None = None
+
+
+def refresh() -> bool:
+    """Look for scipy again (at register: the panel asks on every redraw, so the answer is kept)."""
+    global _available
+    try:
+        import scipy  # noqa: F401
+    except ImportError:
+        _available = False
+    else:
+        _available = True
+    return _available
+
+
+def scipy_available() -> bool:
+    return refresh() if _available is None else _available
+
+
+def python_executable() -> str:
+    """The Python that Blender runs (sys.executable may be Blender itself, or a shim on PATH)."""
+    exe = sys.executable or ""
+    name = os.path.basename(exe).lower()
+    if name.startswith("python") and os.path.isfile(exe) and os.path.realpath(exe).startswith(os.path.realpath(sys.prefix)):
+        return exe
+    bin_dir = "Scripts" if os.name == "nt" else "bin"
+    suffix = ".exe" if os.name == "nt" else f"{sys.version_info.major}.{sys.version_info.minor}"
+    return os.path.join(sys.prefix, bin_dir, "python" + suffix)
+
+
+def install_hint(short: bool = False) -> str:
+    """Exactly what to run to install scipy for this Blender's Python (``short``: the first way only)."""
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    if os.name != "nt" and os.path.realpath(sys.prefix) == "/usr":
+        # a distribution's Blender (Debian, Ubuntu) runs the system Python: use its package
+        if short:
+            return "sudo apt-get install python3-scipy"
+        return (f"sudo apt-get install python3-scipy (Blender runs the system Python {version}; "
+                f"or: {python_executable()} -m pip install --user scipy)")
+    return f'"{python_executable()}" -m pip install scipy'
+
+
+def missing_message() -> str:
+    return f"camnet: scipy is not installed for Blender's Python. Install it with: {install_hint()}. {WORKS_WITHOUT}."

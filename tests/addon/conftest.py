@@ -1,0 +1,62 @@
+"""The add-on under pytest with the bpy wheel: built into a zip, installed from it, enabled once per session.
+
+Blender's user folders point at a temporary directory (set before bpy is first imported), so nothing is
+installed into, or saved to, the real ~/.config/blender.
+"""
+import atexit
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+_USER = tempfile.mkdtemp(prefix="camnet-blender-user-")
+atexit.register(shutil.rmtree, _USER, True)
+if "bpy" not in sys.modules:
+    for var in ("BLENDER_USER_RESOURCES", "BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_EXTENSIONS"):
+        os.environ.setdefault(var, os.path.join(_USER, var.rsplit("_", 1)[1].lower()))
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "blender_app: runs a real Blender binary (tools/test.sh runs these after "
+                                       "the rest; skipped when no blender is installed)")
+
+
+def _load_build():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("camnet_build_addon", ROOT / "tools" / "build_addon.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
+def build():
+    return _load_build()
+
+
+@pytest.fixture(scope="session")
+def addon_zip(build, tmp_path_factory):
+    """The zip users install (with the scipy wheel for the 4.2+ extension)."""
+    return build.build_zip(tmp_path_factory.mktemp("addon-zip"))
+
+
+@pytest.fixture(scope="session")
+def addon(addon_zip):
+    """The add-on installed from the zip the way Install from Disk does, and enabled; yields a checks.Ctx."""
+    import addon_utils
+    import bpy
+
+    bpy.context.preferences.use_preferences_save = False
+    assert bpy.ops.preferences.addon_install(filepath=str(addon_zip), overwrite=True) == {"FINISHED"}
+    bpy.utils.refresh_script_paths()
+    mod = addon_utils.enable("camnet", default_set=True, handle_error=None)
+    assert mod is not None and Path(mod.__file__).parent.parent.name == "addons"
+    from . import checks
+
+    yield checks.Ctx("camnet")
+    addon_utils.disable("camnet", default_set=True)

@@ -1,0 +1,40 @@
+"""The add-on inside a real Blender binary (Debian's Blender 3.4: what `apt-get install blender` gives).
+
+The zip is installed as Install from Disk does; all the checks of tests/addon/checks.py run there, and the
+numbers must be the bpy wheel's.  A second run hides scipy: the add-on must say what to install and keep
+Evaluate working.
+"""
+import pytest
+
+from . import checks, launch
+
+pytestmark = [pytest.mark.blender_app, pytest.mark.skipif(launch.BLENDER is None, reason=launch.NO_BLENDER)]
+BLENDER_BG = [launch.BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python"]
+
+
+def test_checks_in_blender_binary(addon, addon_zip, tmp_path, capsys):
+    data, out = launch.run_checks(BLENDER_BG, addon_zip, tmp_path)
+    assert set(data["checks"]) == {c.__name__[len("check_"):] for c in checks.CHECKS}
+    # core came from the installed add-on (the zip), not from the repository
+    assert data["core_file"].startswith(str(tmp_path)) and "/addons/camnet/core/" in data["core_file"]
+    assert not data["top_level_core_importable"]
+    # the same numbers as the bpy wheel for the same cameras
+    theirs = data["checks"]["evaluate_numbers"]["numbers"]
+    ours = checks.check_evaluate_numbers(addon)
+    assert checks.rel(theirs["evaluate_value"], ours["evaluate_value"]) < 1e-9
+    assert checks.rel(theirs["evaluate_sigma_max"], ours["evaluate_sigma_max"]) < 1e-9
+    assert checks.rel(theirs["evaluate_exaggeration"], ours["evaluate_exaggeration"]) < 1e-9
+    with capsys.disabled():
+        print(f"\nBlender {data['blender']} (Python {data['python']}, numpy {data['numpy']}, "
+              f"scipy {data['scipy'] and data['scipy']['version']}): {len(data['checks'])} checks passed; figures "
+              + str({k: float(f"{v:.4g}") for k, v in sorted(data["figures"].items())}))
+
+
+def test_without_scipy_in_blender_binary(addon_zip, tmp_path):
+    data, out = launch.run_checks(BLENDER_BG, addon_zip, tmp_path, "--block-scipy")
+    assert data["checks"]["without_scipy"]["passed"]
+    message = data["checks"]["without_scipy"]["numbers"]["no_scipy_message"]
+    # enabling says exactly what to install (Debian's Blender runs the system Python) and what still works
+    assert "sudo apt-get install python3-scipy" in message and "Evaluate" in message
+    assert message in out, "enabling the add-on did not print the message"
+    assert data["scipy"] is None

@@ -1,0 +1,61 @@
+"""The add-on in a real Blender window under Xvfb (Debian's Blender 3.4, software OpenGL).
+
+Background Blender runs no timers and no modal operators, so this is the only place the UI path is tested as
+a user meets it: Optimise pressed with INVOKE_DEFAULT runs modal over real timer events, undo/redo, ESC and
+Cancel half way leave the scene as it was, and a screenshot shows the panel, cameras and ellipsoids
+(tests/blender/gui_check.py).  Set CAMNET_SCREENSHOTS=DIR to keep the pictures (docs/addon*.png come from it).
+"""
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from . import launch
+
+pytestmark = [pytest.mark.blender_app, pytest.mark.skipif(launch.BLENDER is None, reason=launch.NO_BLENDER),
+              pytest.mark.skipif(launch.XVFB_RUN is None, reason=launch.NO_XVFB)]
+
+
+def gui(zip_path, folder: Path, *extra, timeout=180.0):
+    report = folder / "gui.json"
+    cmd = [launch.XVFB_RUN, "-a", "-s", "-screen 0 1600x900x24", launch.BLENDER, "--factory-startup",
+           "--enable-event-simulate", "--python", launch.GUI_CHECK, "--", "--zip", zip_path, "--out", report, *extra]
+    data, proc = launch.run(cmd, folder, report, timeout)
+    out = proc.stdout + proc.stderr
+    assert data["passed"], data.get("error", "") + "\n" + out[-4000:]
+    assert proc.returncode == 0, out[-4000:]
+    assert "Traceback" not in out, "a Python error in the UI (panel draw?):\n" + out[-6000:]
+    return data, out
+
+
+def keep(path: Path, name: str):
+    target = os.environ.get("CAMNET_SCREENSHOTS")
+    if target:
+        Path(target).mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, Path(target) / name)
+
+
+def test_gui_optimise_modal_cancel_screenshot(addon_zip, tmp_path):
+    shot, progress = tmp_path / "addon.png", tmp_path / "addon-progress.png"
+    data, _ = gui(addon_zip, tmp_path, "--screenshot", shot, "--progress-screenshot", progress)
+    steps = [s["step"] for s in data["steps"]]
+    for expected in ("ok: Optimise invoked from a 3D view runs modal",
+                     "ok: the UI loop ran between optimiser steps (timer events)",
+                     "ok: 4 cameras and 25 ellipsoids", "ok: one undo step removes the whole result",
+                     "ok: redo brings it back exactly", "ok: ESC cancelled the run and left the scene unchanged",
+                     "ok: Cancel left the scene unchanged", "ok: screenshot saved"):
+        assert expected in steps, steps
+    assert "ok: BLENDER_WORKBENCH renders the sigma colours" in steps and "ok: BLENDER_EEVEE renders the sigma colours" in steps
+    assert shot.stat().st_size > 10000 and progress.stat().st_size > 10000
+    keep(shot, "addon.png")
+    keep(progress, "addon-progress.png")
+    keep(Path(data["renders"]["BLENDER_EEVEE"]["path"]), "addon-render-eevee.png")
+
+
+def test_gui_without_scipy(addon_zip, tmp_path):
+    shot = tmp_path / "addon-no-scipy.png"
+    data, out = gui(addon_zip, tmp_path, "--screenshot", shot, "--block-scipy")
+    assert "sudo apt-get install python3-scipy" in data["message"]
+    assert data["message"] in out                      # printed when the add-on was enabled
+    keep(shot, "addon-no-scipy.png")

@@ -1,0 +1,44 @@
+"""One zip for Blender 3.4 (legacy add-on, bl_info) and 4.2+ (extension, blender_manifest.toml + scipy wheel)."""
+import ast
+import sys
+import tomllib
+import zipfile
+
+from . import checks, launch
+
+
+def test_zip_layout(addon_zip, build):
+    with zipfile.ZipFile(addon_zip) as zf:
+        names = set(zf.namelist())
+        init = zf.read("camnet/__init__.py").decode()
+        manifest = tomllib.loads(zf.read("camnet/blender_manifest.toml").decode())
+    tops = {n.split("/")[0] for n in names}
+    assert tops == {"camnet"}, tops
+    for module in ("__init__", "properties", "scene_io", "operators", "panels", "dependencies"):
+        assert f"camnet/{module}.py" in names
+    assert "camnet/core/__init__.py" in names and "camnet/core/optimise/hybrid.py" in names
+    assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
+    # legacy: bl_info, readable without running the module (as Blender's add-on list reads it)
+    tree = ast.parse(init)
+    bl_info = next(ast.literal_eval(node.value) for node in tree.body
+                   if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "bl_info")
+    assert bl_info["blender"] == (3, 4, 0) and ".".join(map(str, bl_info["version"])) == build.version()
+    # extension: the manifest, with the scipy wheel listed and inside the zip
+    assert manifest["id"] == "camnet" and manifest["type"] == "add-on" and manifest["version"] == build.version()
+    assert manifest["blender_version_min"] == "4.2.0" and manifest["platforms"] == ["linux-x64"]
+    (wheel,) = manifest["wheels"]
+    assert wheel.startswith("./wheels/scipy-") and "cp311" in wheel and "manylinux" in wheel
+    assert "camnet/" + wheel[2:] in names
+    # no copy of core in the repository's add-on folder
+    assert not (launch.ROOT / "blender_addon" / "core").exists()
+
+
+def test_extension_install_in_blender_5(addon_zip, tmp_path):
+    """Blender 5.0 (the bpy wheel) installs the zip as an extension, installs the bundled scipy wheel, and the
+    add-on works with scipy taken from there only; the same checks run."""
+    data, _ = launch.run_checks([sys.executable], addon_zip, tmp_path, "--install", "extension",
+                                "--scipy-from-extension")
+    assert data["blender"].startswith("5.0") and data["install"] == "extension"
+    assert "/extensions/user_default/camnet/" in data["addon_file"]
+    assert data["scipy"] is not None and "/extensions/.local/lib/" in data["scipy"]["file"], data["scipy"]
+    assert set(data["checks"]) == {c.__name__[len("check_"):] for c in checks.CHECKS}

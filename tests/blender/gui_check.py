@@ -1,0 +1,373 @@
+"""The add-on in a real Blender window, the way a user meets it (run under Xvfb by tests/addon/test_gui.py):
+
+    xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --enable-event-simulate \
+        --python tests/blender/gui_check.py -- --zip camnet-0.1.0.zip --out gui.json --screenshot addon.png
+
+Background Blender runs neither timers nor modal operators, so this drives the window's own event loop: a
+``bpy.app.timers`` timer steps the script below, returning to Blender between steps.  It installs the zip
+(Install from Disk), builds a plane of targets, presses Optimise with INVOKE_DEFAULT in a 3D-view context,
+lets the modal run finish over real TIMER events, checks the result, undoes and redoes it, starts a second run
+and cancels it half way with a simulated ESC key (and a third with the panel's Cancel operator) — the scene
+must be exactly as before each cancelled run — then opens the sidebar on the camnet tab and saves a
+screenshot.  Results go to ``--out`` (JSON); the process exits 0 only if everything passed.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import traceback
+
+import bpy
+
+ARGS = None
+REPORT = {"steps": [], "passed": False}
+T0 = time.perf_counter()
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="gui_check.py")
+    p.add_argument("--zip", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--screenshot", required=True)
+    p.add_argument("--progress-screenshot", help="also save a screenshot while a run is going on")
+    p.add_argument("--block-scipy", action="store_true", help="scipy hidden: check the panel's warning instead")
+    p.add_argument("--timeout", type=float, default=150.0)
+    return p.parse_args(argv)
+
+
+def log(message, **data):
+    entry = {"t": round(time.perf_counter() - T0, 2), "step": message, **data}
+    REPORT["steps"].append(entry)
+    print(f"camnet gui: {message} {data if data else ''}", flush=True)
+
+
+def finish(passed, error=None):
+    REPORT["passed"] = passed
+    if error:
+        REPORT["error"] = error
+    REPORT["seconds"] = time.perf_counter() - T0
+    with open(ARGS.out, "w", encoding="utf-8") as fh:
+        json.dump(REPORT, fh, indent=1, default=str)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0 if passed else 1)
+
+
+# ------------------------------------------------------------------------------------------- helpers
+class NoScipy:
+    """Makes ``import scipy`` fail (as on a Blender without it); test-only."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ModuleNotFoundError(f"No module named {name!r} (hidden by gui_check.py --block-scipy)", name=name)
+        return None
+
+
+def window():
+    return bpy.context.window_manager.windows[0]
+
+
+def view3d():
+    win = window()
+    area = next(a for a in win.screen.areas if a.type == "VIEW_3D")
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return win, area, region
+
+
+def snapshot():
+    return {
+        "objects": sorted((o.name, o.type, tuple(v for row in o.matrix_world for v in row),
+                           o.data.name if o.data is not None else None,
+                           tuple(sorted(c.name for c in o.users_collection))) for o in bpy.data.objects),
+        "collections": sorted((c.name, tuple(sorted(o.name for o in c.objects))) for c in bpy.data.collections),
+        "data": {k: sorted(i.name for i in getattr(bpy.data, k)) for k in ("meshes", "cameras", "materials")},
+        "numbers": {c.name: (c["camnet"].to_dict() if c.get("camnet") is not None else None)
+                    for c in bpy.data.collections},
+    }
+
+
+def progress():
+    return sys.modules["camnet.operators"].Progress
+
+
+def result_collection():
+    return next((c for c in bpy.data.collections if c.camnet_result.is_result), None)
+
+
+def check(condition, message, **data):
+    if not condition:
+        raise AssertionError(f"{message} {data if data else ''}")
+    log("ok: " + message, **data)
+
+
+def invoke_optimise(**kw):
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        return bpy.ops.camnet.optimise("INVOKE_DEFAULT", **kw)
+
+
+def wait_until_stopped(limit=60.0, every=0.25):
+    """Yield to the event loop until the modal run has ended; returns (polls, distinct generations seen).
+
+    (Each Python timer call makes Blender redraw the window, slow under software GL: poll sparingly.)"""
+    t = time.perf_counter()
+    seen, gens = 0, set()
+    while progress().running:
+        seen += 1
+        gens.add(progress().generation)
+        if time.perf_counter() - t > limit:
+            raise AssertionError(f"the modal run did not end within {limit} s")
+        yield every
+    return seen, gens
+
+
+# ------------------------------------------------------------------------------------------- the script
+def script():
+    import addon_utils
+
+    prefs = bpy.context.preferences
+    prefs.use_preferences_save = False
+    assert bpy.ops.preferences.addon_install(filepath=ARGS.zip, overwrite=True) == {"FINISHED"}
+    bpy.utils.refresh_script_paths()
+    mod = addon_utils.enable("camnet", default_set=True, handle_error=None)
+    check(mod is not None, "add-on installed from the zip and enabled", file=getattr(mod, "__file__", None))
+    yield 0.2
+
+    # a user's scene: the factory cube removed, a 5 x 5 plane of targets, the factory camera as template
+    sc = bpy.context.scene
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    bpy.context.view_layer.update()
+    g = [-0.5, -0.25, 0.0, 0.25, 0.5]
+    verts = [(x, y, 0.0) for y in g for x in g]
+    faces = [(r * 5 + c, r * 5 + c + 1, (r + 1) * 5 + c + 1, (r + 1) * 5 + c) for r in range(4) for c in range(4)]
+    me = bpy.data.meshes.new("targets")
+    me.from_pydata(verts, [], faces)
+    plane = bpy.data.objects.new("targets", me)
+    sc.collection.objects.link(plane)
+    for o in bpy.context.view_layer.objects:
+        if o is not None:
+            o.select_set(False)
+    plane.select_set(True)
+    bpy.context.view_layer.objects.active = plane
+    cam = bpy.data.objects["Camera"]
+    s = sc.camnet
+    s.template_camera = cam
+    s.count = 4
+    s.radius = 2.5
+    s.max_evaluations = 3000
+    s.exaggeration_auto = False
+    s.exaggeration = 5000.0          # σ is ~15 µm: drawn 5000 times larger (the panel says so)
+    user_cam_matrix = [list(r) for r in cam.matrix_world]
+    with bpy.context.temp_override(window=window()):
+        bpy.ops.ed.undo_push(message="the user's scene")   # the user's own edits are undo steps too
+    yield 0.3
+
+    # 1. Optimise from the UI: modal, one optimiser step per timer tick
+    before = snapshot()
+    ret = invoke_optimise()
+    check(ret == {"RUNNING_MODAL"}, "Optimise invoked from a 3D view runs modal", returned=sorted(ret))
+    check(result_collection() is None, "nothing is written while the run goes on")
+    seen, gens = yield from wait_until_stopped()
+    check(seen >= 3 and len(gens) >= 3, "the UI loop ran between optimiser steps (timer events)",
+          polls=seen, generations_seen=len(gens))
+    coll = result_collection()
+    check(coll is not None and coll.name == "camnet result", "a result collection was written")
+    cams = [o for o in coll.objects if o.type == "CAMERA"]
+    ells = [o for o in coll.objects if o.type == "MESH"]
+    d = coll["camnet"].to_dict()
+    check(len(cams) == 4 and len(ells) == 25, "4 cameras and 25 ellipsoids", cameras=len(cams), ellipsoids=len(ells))
+    check(d["feasible"] and d["unobservable"] == 0, "a feasible network", value=d["value"],
+          evaluations=d["optimiser"]["evaluations"], generations=d["optimiser"]["generations"])
+    check([list(r) for r in cam.matrix_world] == user_cam_matrix, "the user's camera did not move")
+    check(not progress().running, "the run is over (timer removed, status cleared)")
+    REPORT["first_run"] = {"value": d["value"], "evaluations": d["optimiser"]["evaluations"],
+                           "generations": d["optimiser"]["generations"], "wall_seconds": d["optimiser"]["wall_seconds"],
+                           "polls_during_run": seen}
+    yield 0.3
+
+    # 2. one undo step undoes the whole run, redo brings it back
+    after_first = snapshot()
+    win = window()
+    with bpy.context.temp_override(window=win):
+        bpy.ops.ed.undo()
+    yield 0.3
+    now = snapshot()
+    check(result_collection() is None and now["objects"] == before["objects"],
+          "one undo step removes the whole result", result=str(result_collection()),
+          objects=[o[0] for o in now["objects"]])
+    with bpy.context.temp_override(window=win):
+        bpy.ops.ed.redo()
+    yield 0.3
+    check(snapshot() == after_first, "redo brings it back exactly")
+    yield 0.2
+
+    # 3. a second run, cancelled half way with ESC: the scene must be exactly as before
+    before = snapshot()
+    ret = invoke_optimise(seed=1, max_evaluations=20000)
+    check(ret == {"RUNNING_MODAL"}, "second run started")
+    t = time.perf_counter()
+    while progress().running and progress().generation < 5 and time.perf_counter() - t < 30:
+        yield 0.05
+    gen_at_cancel = progress().generation
+    check(progress().running, "second run still going at generation 5", generation=gen_at_cancel)
+    win, area, region = view3d()
+    if ARGS.progress_screenshot:
+        yield from open_sidebar()
+        with bpy.context.temp_override(window=win, area=area):
+            bpy.ops.screen.screenshot(filepath=ARGS.progress_screenshot)
+        check(progress().running, "progress screenshot taken while the run goes on", generation=progress().generation)
+        gen_at_cancel = progress().generation
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + region.width // 2,
+                       y=region.y + region.height // 2)
+    win.event_simulate(type="ESC", value="PRESS", x=region.x + region.width // 2, y=region.y + region.height // 2)
+    win.event_simulate(type="ESC", value="RELEASE", x=region.x + region.width // 2, y=region.y + region.height // 2)
+    yield from wait_until_stopped(10.0)
+    yield 0.2
+    check(snapshot() == before, "ESC cancelled the run and left the scene unchanged", generation=gen_at_cancel)
+
+    # 4. a third run, stopped with the panel's Cancel button (camnet.cancel)
+    ret = invoke_optimise(seed=2, max_evaluations=20000)
+    t = time.perf_counter()
+    while progress().running and progress().generation < 3 and time.perf_counter() - t < 30:
+        yield 0.05
+    with bpy.context.temp_override(window=win):
+        check(bpy.ops.camnet.cancel() == {"FINISHED"}, "Cancel pressed during the run")
+    yield from wait_until_stopped(10.0)
+    yield 0.2
+    check(snapshot() == before, "Cancel left the scene unchanged")
+
+    # 5. the picture: sidebar open on the camnet tab, view framing the cameras and ellipsoids
+    yield from open_sidebar()
+    check(snapshot() == before, "opening the sidebar changed nothing in the scene")
+    yield from screenshot(ARGS.screenshot)
+
+    # 6. the sigma colours render in Workbench and EEVEE (a small render through a placed camera)
+    yield from render_colours()
+
+
+def render_colours():
+    import numpy as np
+
+    sc = bpy.context.scene
+    sc.camera = bpy.data.objects["camnet camera 1"]
+    sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = 480, 270, 100
+    sc.render.image_settings.file_format = "PNG"
+    folder = os.path.dirname(os.path.abspath(ARGS.out))
+    REPORT["renders"] = {}
+    for engine in ("BLENDER_WORKBENCH", "BLENDER_EEVEE"):
+        sc.render.engine = engine
+        if engine == "BLENDER_EEVEE":
+            sc.eevee.taa_render_samples = 8
+        path = os.path.join(folder, f"render-{engine.lower()}.png")
+        sc.render.filepath = path
+        t = time.perf_counter()
+        with bpy.context.temp_override(window=window()):
+            bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(path)
+        px = np.array(img.pixels[:]).reshape(-1, 4)[:, :3]
+        bpy.data.images.remove(img)
+        r, g, b = px[:, 0], px[:, 1], px[:, 2]
+        blue = int(np.count_nonzero((b > r + 0.2) & (b > g)))        # the best targets (blue end of the ramp)
+        warm = int(np.count_nonzero((r > b + 0.25) & (r > g)))        # the worst (orange/red end)
+        REPORT["renders"][engine] = {"path": path, "blue_pixels": blue, "warm_pixels": warm,
+                                     "seconds": time.perf_counter() - t}
+        check(blue >= 20 and warm >= 20, f"{engine} renders the sigma colours", blue=blue, warm=warm)
+        yield 0.2
+
+
+_SIDEBAR_OPEN = []
+
+
+def open_sidebar():
+    """Show the sidebar on the camnet tab and frame the plane, cameras and ellipsoids (once)."""
+    win, area, region = view3d()
+    if _SIDEBAR_OPEN:
+        return
+    _SIDEBAR_OPEN.append(True)
+    space = area.spaces.active
+    space.show_region_ui = True
+    space.shading.type = "SOLID"
+    space.shading.color_type = "MATERIAL"
+    r3d = space.region_3d
+    r3d.view_perspective = "PERSP"
+    from mathutils import Euler, Vector
+
+    r3d.view_rotation = Euler((math.radians(60), 0.0, math.radians(35)), "XYZ").to_quaternion()
+    r3d.view_location = Vector((0.3, -0.3, 0.9))
+    r3d.view_distance = 5.2
+    yield 0.5
+    ui = next(r for r in area.regions if r.type == "UI")
+    # no Python API picks a sidebar tab in 3.4: Ctrl+Wheel over the sidebar cycles its tabs (camnet is last).
+    # The pointer goes over the tab strip at the sidebar's right edge, where no field can catch the wheel
+    # (simulated events carry their own x, y).
+    x, y = ui.x + ui.width - 8, ui.y + ui.height - 40
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    yield 0.2
+    for _ in range(3):
+        win.event_simulate(type="WHEELDOWNMOUSE", value="PRESS", x=x, y=y, ctrl=True)
+        yield 0.3
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + 40, y=region.y + 40)
+    yield 1.0
+
+
+def screenshot(path):
+    win, area, _ = view3d()
+    with bpy.context.temp_override(window=win, area=area):
+        ret = bpy.ops.screen.screenshot(filepath=path)
+    check(ret == {"FINISHED"} and os.path.getsize(path) > 10000, "screenshot saved", path=path)
+    REPORT["renderer"] = __import__("gpu").platform.renderer_get()
+    yield 0.1
+
+
+def script_no_scipy():
+    """scipy hidden: the add-on enables, says what to install (console, panel), Optimise refuses."""
+    import addon_utils
+
+    bpy.context.preferences.use_preferences_save = False
+    assert bpy.ops.preferences.addon_install(filepath=ARGS.zip, overwrite=True) == {"FINISHED"}
+    bpy.utils.refresh_script_paths()
+    mod = addon_utils.enable("camnet", default_set=True, handle_error=None)
+    check(mod is not None, "add-on enabled without scipy")
+    dep = sys.modules["camnet.dependencies"]
+    check(not dep.scipy_available(), "scipy is hidden", says=dep.missing_message())
+    REPORT["message"] = dep.missing_message()
+    sc = bpy.context.scene
+    sc.camnet.template_camera = bpy.data.objects["Camera"]
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        try:
+            bpy.ops.camnet.optimise("INVOKE_DEFAULT")
+        except RuntimeError as exc:
+            check("Optimise needs scipy" in str(exc), "Optimise reports that it needs scipy", error=str(exc))
+        else:
+            raise AssertionError("Optimise ran without scipy")
+    yield from open_sidebar()
+    yield from screenshot(ARGS.screenshot)
+
+
+def main():
+    global ARGS
+    ARGS = parse_args()
+    bpy.context.preferences.view.show_splash = False
+    if ARGS.block_scipy:
+        sys.meta_path.insert(0, NoScipy())
+    gen = script_no_scipy() if ARGS.block_scipy else script()
+
+    def tick():
+        if time.perf_counter() - T0 > ARGS.timeout:
+            finish(False, f"timed out after {ARGS.timeout} s")
+        try:
+            return next(gen)
+        except StopIteration:
+            finish(True)
+        except BaseException:  # noqa: BLE001 - reported in the JSON, the process exits 1
+            finish(False, traceback.format_exc())
+        return None
+
+    bpy.app.timers.register(tick, first_interval=1.0)
+
+
+main()
