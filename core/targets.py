@@ -94,10 +94,17 @@ class Targets:
         """Median nearest-neighbour distance between targets (scene size for a single target)."""
         if len(self) < 2:
             return self.scene_size
-        from scipy.spatial import cKDTree  # scipy: a kd-tree is what this needs
-
-        d, _ = cKDTree(self.positions).query(self.positions, k=2)
-        positive = d[:, 1][d[:, 1] > 0]
+        try:
+            from scipy.spatial import cKDTree  # a kd-tree is what this needs
+            d, _ = cKDTree(self.positions).query(self.positions, k=2)
+            nearest = d[:, 1]
+        except ImportError:  # without scipy (a Blender without it): blocked brute force, O(T²) but no memory blow-up
+            nearest = np.empty(len(self))
+            for i in range(0, len(self), 512):
+                d2 = ((self.positions[i:i + 512, None, :] - self.positions[None, :, :]) ** 2).sum(axis=-1)
+                d2[d2 == 0] = np.inf  # itself (and exact duplicates)
+                nearest[i:i + 512] = np.sqrt(d2.min(axis=1))
+        positive = nearest[(nearest > 0) & np.isfinite(nearest)]
         return float(np.median(positive)) if len(positive) else self.scene_size
 
 

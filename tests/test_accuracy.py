@@ -260,3 +260,15 @@ def test_ellipsoids(worked):
     assert e.display_semi_axes.max() == pytest.approx(0.05 * 0.25, rel=1e-12)
     with pytest.raises(InputError, match="k"):
         ellipsoids(targets, res, k=0)
+
+
+def test_typical_spacing_without_scipy(monkeypatch):
+    """The display exaggeration's spacing has a numpy fallback for Blenders without scipy: same number."""
+    import sys
+
+    rng = np.random.default_rng(0)
+    t = Targets.from_arrays(rng.uniform(-1, 1, (700, 3)), np.tile([0, 0, 1.0], (700, 1)))
+    with_scipy = t.typical_spacing()
+    monkeypatch.setitem(sys.modules, "scipy.spatial", None)
+    assert t.typical_spacing() == pytest.approx(with_scipy, rel=1e-12)
+    assert grid_targets().typical_spacing() == pytest.approx(0.25)

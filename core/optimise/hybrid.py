@@ -23,7 +23,6 @@ the exact model says it is better.  The problem supplies the c_j through ``targe
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment, minimize
 
 from ..errors import InputError
 from .base import Optimiser
@@ -40,6 +39,11 @@ class DEMinimax(Optimiser):
                     match_cameras=True)
 
     def _setup(self):
+        try:  # imported here so that mga and random work where scipy is missing (Blender without it)
+            import scipy.optimize  # noqa: F401
+        except ImportError:
+            raise InputError("the de-minimax optimiser needs scipy (not installed here); use mga or random, "
+                             "or install scipy") from None
         o = self.options
         dim = self.problem.dim
         if self.max_evaluations is None and self.max_seconds is None:
@@ -93,6 +97,8 @@ class DEMinimax(Optimiser):
         cost = self._camera_distance(x, partner)
         out = x.copy().reshape(len(x), self.cells, self.group)
         src = x.reshape(len(x), self.cells, self.group)
+        from scipy.optimize import linear_sum_assignment
+
         for i in range(len(x)):  # M x M assignments, M = cameras: small, and scipy does each in C
             rows, cols = linear_sum_assignment(cost[i].T)
             out[i, rows] = src[i, cols]
@@ -160,6 +166,8 @@ class DEMinimax(Optimiser):
     # ---------------------------------------------------------------- local stage
     def _polish_starts(self):
         """The best few networks whose cameras differ (not relabellings of each other)."""
+        from scipy.optimize import linear_sum_assignment
+
         order = np.lexsort((self.values, self.unobs))
         starts = [self.best_x]
         for i in order:
@@ -180,6 +188,8 @@ class DEMinimax(Optimiser):
 
     def _polish(self, x0):
         """SLSQP on the epigraph form in variables (x, t); Jacobian by forward differences."""
+        from scipy.optimize import minimize
+
         problem = self.problem
         h = float(self.options["fd_step"]) * max(1.0, float(np.max(self.bounds[:, 1] - self.bounds[:, 0])))
         dim = problem.dim
