@@ -34,8 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("job", help="job file (JSON)")
         s.add_argument("--out", required=True, help="output folder (created; files replaced only on success)")
         s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+        s.add_argument("--scene", help="a .blend file whose objects the job names (with the bpy wheel; inside "
+                                       "Blender use batch/run.py, which uses the open file)")
         if name == "optimise":
             s.add_argument("--seed", type=int, help="overrides optimiser.seed")
+            s.add_argument("--max-evaluations", type=int, help="overrides optimiser.max_evaluations")
             s.add_argument("--no-plots", action="store_true", help="skip convergence.png")
     s = sub.add_parser("sweep", help="run a grid of jobs (one sub-folder per case, summary.csv)",
                        description="run a grid over job keys; resumable; --shard splits it for cluster array jobs")
@@ -237,6 +240,10 @@ def run_evaluate(args, scene=None, extra_writers=()) -> int:
 
 def run_optimise(args, scene=None, extra_writers=()) -> int:
     method, raw = _method(args)
+    if getattr(args, "max_evaluations", None) is not None:
+        raw.setdefault("optimiser", {})
+        if isinstance(raw["optimiser"], dict):
+            raw["optimiser"]["max_evaluations"] = args.max_evaluations
     if method == "detectability":
         return run_detectability(args, raw, "optimise", scene)
     if method == "stereo":
@@ -261,7 +268,8 @@ def _terminate(signum, frame):
     raise KeyboardInterrupt  # unwinds through OutputFolder, which removes its temporary folder
 
 
-def main(argv=None) -> int:
+def main(argv=None, in_blender: bool = False) -> int:
+    """``in_blender``: called by batch/run.py inside Blender, with the job's scene already open."""
     args = build_parser().parse_args(argv)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
@@ -269,7 +277,15 @@ def main(argv=None) -> int:
         if args.command == "sweep":
             from .sweep import run_sweep
             return run_sweep(args)
-        return {"evaluate": run_evaluate, "optimise": run_optimise}[args.command](args)
+        scene, writers = None, ()
+        if in_blender or getattr(args, "scene", None):
+            from .blender_scene import SceneAdapter, load_addon, open_scene
+            addon = load_addon()
+            if getattr(args, "scene", None):
+                open_scene(args.scene)
+            scene = SceneAdapter(addon)
+            writers = (scene.result_writer,)
+        return {"evaluate": run_evaluate, "optimise": run_optimise}[args.command](args, scene, writers)
     except InputError as exc:
         print(f"camnet: error: {exc}", file=sys.stderr)
         return 2

@@ -121,7 +121,8 @@ class OutputFolder:
         if "report.json" in self._order:
             names.append("report.json")  # last: its presence means the rest is there
         for name in names:
-            os.replace(self.tmp / name, self.out / name)
+            if (self.tmp / name).exists():  # a writer may decline (no matplotlib: no PNG)
+                os.replace(self.tmp / name, self.out / name)
         shutil.rmtree(self.tmp, ignore_errors=True)
 
     def __enter__(self):

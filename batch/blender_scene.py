@@ -1,0 +1,166 @@
+"""Batch mode with a Blender scene: inside ``blender -b`` (batch/run.py) or with the ``bpy`` wheel
+(``python -m batch --scene SCENE.blend ...``).
+
+The add-on's ``scene_io`` does every Blender ↔ core translation, so batch and the panel cannot disagree.  This
+module only (1) makes the add-on importable — the one registered in Blender, or one assembled from this
+repository (blender_addon/ + core/, as the zip holds them) —, (2) makes batch's ``core`` the add-on's
+``camnet.core`` so that there is one set of classes, and (3) answers the job keys that name scene objects.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import pkgutil
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _registered_addon():
+    import bpy
+
+    for key in bpy.context.preferences.addons.keys():
+        if key == "camnet" or key.endswith(".camnet"):
+            return importlib.import_module(key)
+    return None
+
+
+_ADDON = None
+
+
+def load_addon():
+    """The camnet add-on package, registered, with ``core`` aliased to its ``core`` subpackage.
+
+    Call it before importing batch.cli or anything that imports core."""
+    global _ADDON
+    if _ADDON is not None:
+        return _ADDON
+    addon = _registered_addon()
+    if addon is None:
+        spec = importlib.util.spec_from_file_location("camnet_build_addon", REPO / "tools" / "build_addon.py")
+        build = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(build)
+        folder = build.assemble(Path(tempfile.mkdtemp(prefix="camnet-addon-")))
+        sys.path.insert(0, str(folder.parent))  # batch entry point only: the add-on itself never edits sys.path
+        addon = importlib.import_module(folder.name)
+        addon.register()
+    core_pkg = addon.core
+    for info in pkgutil.walk_packages(core_pkg.__path__, core_pkg.__name__ + "."):
+        importlib.import_module(info.name)
+    prefix = core_pkg.__name__ + "."
+    if "core" in sys.modules and sys.modules["core"] is not core_pkg:
+        for name in [n for n in sys.modules if n == "core" or n.startswith("core.")]:
+            del sys.modules[name]
+    sys.modules["core"] = core_pkg
+    for name, mod in list(sys.modules.items()):
+        if name.startswith(prefix):
+            sys.modules["core." + name[len(prefix):]] = mod
+    _ADDON = addon
+    return addon
+
+
+class SceneAdapter:
+    """Resolves job keys that name objects of the open Blender scene (see batch/jobs.py)."""
+
+    def __init__(self, addon):
+        import bpy
+
+        self.bpy = bpy
+        self.io = addon.scene_io
+        self.scene = bpy.context.scene
+
+    def _object(self, name, what):
+        obj = self.bpy.data.objects.get(name) if isinstance(name, str) else None
+        if obj is None or self.scene not in obj.users_scene:
+            raise self._error(f"{what}: no object named {name!r} in scene {self.scene.name!r}")
+        return obj
+
+    def _error(self, message):
+        from core.errors import InputError
+
+        return InputError(message)
+
+    def _objects(self, spec, what, kind):
+        if "collection" in spec:
+            coll = self.bpy.data.collections.get(spec["collection"]) if isinstance(spec["collection"], str) else None
+            if coll is None:
+                raise self._error(f"{what}: no collection named {spec['collection']!r}")
+            objs = [o for o in coll.all_objects if o.type == kind]
+            if not objs:
+                raise self._error(f"{what}: collection {coll.name!r} holds no {kind.lower()} object")
+            return objs
+        names = spec.get("objects")
+        if not isinstance(names, list) or not names:
+            raise self._error(f"{what}: \"objects\" must be a non-empty list of object names")
+        objs = [self._object(n, what) for n in names]
+        wrong = [o.name for o in objs if o.type != kind]
+        if wrong:
+            raise self._error(f"{what}: {', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not "
+                              f"{'a mesh' if kind == 'MESH' else 'a camera'}")
+        return objs
+
+    def settings(self, **kw):
+        return self.io.Settings(**kw)
+
+    def targets(self, spec):
+        source = spec.get("source", "vertices")
+        if isinstance(source, dict) and set(source) == {"vertex_group"}:
+            kw = {"target_points": "VERTEX_GROUP", "vertex_group": str(source["vertex_group"])}
+        elif source in ("vertices", "faces"):
+            kw = {"target_points": source.upper()}
+        else:
+            raise self._error("job targets source must be \"vertices\", \"faces\" or {\"vertex_group\": name}")
+        objs = self._objects(spec, "job targets", "MESH")
+        self.target_objects = objs
+        return self.io.targets_from_objects(objs, self.settings(**kw))
+
+    def intrinsics(self, name):
+        self.template = self._object(name, "job template_camera")
+        return self.io.intrinsics_from_camera(self.template, self.scene, "job template_camera")
+
+    def cameras(self, spec):
+        objs = self._objects(spec, "job cameras", "CAMERA")
+        rotation, center, intrinsics = self.io.camera_network(objs, self.scene)
+        self.user_cameras = objs
+        return [{"name": o.name, "rotation": r, "center": c, "intrinsics": k, "object": o}
+                for o, r, c, k in zip(objs, rotation, center, intrinsics)]
+
+    def detectable_objects(self, spec):
+        fn = getattr(self.io, "detectable_objects", None)
+        if fn is None:
+            raise self._error("detectability objects from a Blender scene need a newer add-on (scene_io)")
+        return fn(self._objects(spec, "job objects", "MESH"))
+
+    # ------------------------------------------------------------------ result.blend
+    def result_writer(self, outcome, folder) -> None:
+        """Draw the result as the add-on does (cameras, ellipsoids) and save a copy as result.blend."""
+        io = self.io
+        job = outcome.job
+        kw = {"ellipsoid_k": job.ellipsoid_k}
+        if job.ellipsoid_exaggeration is not None:
+            kw.update(exaggeration_auto=False, exaggeration=job.ellipsoid_exaggeration)
+        run = io.Run(command=outcome.report["command"], settings=self.settings(**kw), targets=job.targets,
+                     model=job.model, result=outcome.result, intrinsics=job.intrinsics,
+                     template=getattr(self, "template", None), target_objects=getattr(self, "target_objects", []),
+                     sphere=job.sphere, record=outcome.report.get("optimiser", {}))
+        if run.command == "optimise":
+            run.cameras = [io.PlacedCamera(c["name"], c["rotation"], c["center"], c.get("alpha"), c.get("beta"))
+                           for c in outcome.cameras]
+        else:
+            run.user_cameras = [c["object"] for c in outcome.cameras if "object" in c]
+        io.write_result(self.scene, run)
+        self.bpy.ops.wm.save_as_mainfile(filepath=str(folder.path("result.blend")), copy=True, compress=True)
+
+
+def open_scene(path):
+    """Open a .blend with the bpy wheel (``python -m batch --scene ...``)."""
+    import bpy
+
+    from core.errors import InputError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"--scene {path}: file not found")
+    bpy.ops.wm.open_mainfile(filepath=str(path.resolve()))

@@ -1,0 +1,136 @@
+"""Batch mode on the bundled .blend scenes: with the bpy wheel (python -m batch --scene) and inside the real
+Blender binary (blender -b SCENE --python batch/run.py); both must give the add-on's numbers."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "blend_scenes"
+BLENDER = shutil.which("blender")
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+needs_blender = pytest.mark.skipif(BLENDER is None, reason="Blender binary not installed (tools/test.sh installs it)")
+
+
+def wheel(args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "batch", *args], capture_output=True, text=True, env=ENV,
+                          cwd=cwd or ROOT, timeout=300)
+
+
+def blender(scene, args):
+    return subprocess.run([BLENDER, "-b", "--factory-startup", str(scene), "--python", str(ROOT / "batch" / "run.py"),
+                           "--", *args], capture_output=True, text=True, env=ENV, timeout=300)
+
+
+def report(folder):
+    return json.loads((Path(folder) / "report.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def wheel_plane4(tmp_path_factory):
+    out = tmp_path_factory.mktemp("w") / "plane4"
+    p = wheel(["optimise", str(SCENES / "plane4.optimise.json"), "--scene", str(SCENES / "plane4.blend"),
+               "--out", str(out), "--quiet", "--max-evaluations", "3000"])
+    assert p.returncode == 0, p.stderr
+    return out
+
+
+def test_wheel_writes_every_output(wheel_plane4):
+    names = {p.name for p in wheel_plane4.iterdir()}
+    assert {"report.json", "cameras.csv", "cameras.txt", "images.txt", "points3D.txt", "convergence.png",
+            "result.blend"} <= names
+    rep = report(wheel_plane4)
+    assert rep["versions"]["blender"].startswith("5.0") and rep["seed"] == 0 and rep["timing"]["seconds"] > 0
+    assert rep["job"]["template_camera"] == "Camera" and len(rep["targets"]) == 25
+
+
+def test_result_blend_holds_the_result(wheel_plane4, tmp_path):
+    script = tmp_path / "check.py"
+    script.write_text(
+        "import bpy, json, sys\n"
+        f"bpy.ops.wm.open_mainfile(filepath={str(wheel_plane4 / 'result.blend')!r})\n"
+        "coll = [c for c in bpy.data.collections if c.get('camnet')][0]\n"
+        "cams = [o for o in coll.all_objects if o.type == 'CAMERA']\n"
+        "ells = [o for o in coll.all_objects if o.type == 'MESH']\n"
+        "print(json.dumps({'cams': len(cams), 'ells': len(ells), 'value': coll['camnet']['value'],"
+        " 'user': sorted(o.name for o in bpy.data.objects if o.users_collection and coll not in o.users_collection)}))\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    assert got["cams"] == 4 and got["ells"] == 25
+    assert got["value"] == pytest.approx(report(wheel_plane4)["criterion"]["value"], rel=1e-12)
+    assert {"Camera", "Plate", "Rig.1", "Sun"} <= set(got["user"])  # the user's objects are all still there
+
+
+@needs_blender
+def test_blender_binary_gives_the_same_numbers(wheel_plane4, tmp_path):
+    out = tmp_path / "b"
+    p = blender(SCENES / "plane4.blend", ["optimise", str(SCENES / "plane4.optimise.json"), "--out", str(out),
+                                          "--quiet", "--max-evaluations", "3000"])
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    a, b = report(out), report(wheel_plane4)
+    assert a["versions"]["blender"].startswith("3.4")
+    assert a["criterion"]["value"] == pytest.approx(b["criterion"]["value"], rel=1e-9)
+    assert a["optimiser"]["evaluations"] == b["optimiser"]["evaluations"]
+    for ca, cb in zip(a["cameras"], b["cameras"]):
+        assert ca["location"] == pytest.approx(cb["location"], abs=1e-6)  # numpy 1.24 vs 1.26: rounding
+    assert (out / "result.blend").exists()
+
+
+@needs_blender
+def test_blender_evaluate_rig_and_bad_input(tmp_path):
+    out = tmp_path / "e"
+    p = blender(SCENES / "plane4.blend", ["evaluate", str(SCENES / "plane4.evaluate.json"), "--out", str(out), "--quiet"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    rep = report(out)
+    assert [c["name"] for c in rep["cameras"]] == ["Rig.1", "Rig.2", "Rig.3", "Rig.4"]
+    # the classic network, read back from Blender's single-precision camera poses
+    assert rep["criterion"]["value"] == pytest.approx(2.2779846e-10, rel=1e-6)
+    bad = json.loads((SCENES / "plane4.optimise.json").read_text())
+    bad["targets"]["objects"] = ["Nope"]
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    p = blender(SCENES / "plane4.blend", ["optimise", str(tmp_path / "bad.json"), "--out", str(tmp_path / "x")])
+    assert p.returncode == 2 and "no object named 'Nope'" in p.stderr and not (tmp_path / "x").exists()
+    assert "Traceback" not in p.stderr
+
+
+def test_panel_operator_gives_batch_numbers(wheel_plane4, tmp_path):
+    """The add-on's Optimise on the same scene and settings stores the numbers batch reported."""
+    script = tmp_path / "op.py"
+    script.write_text(
+        "import sys, json\n"
+        f"sys.path.insert(0, {str(ROOT)!r})\n"
+        "from batch.blender_scene import load_addon\n"
+        "import bpy\n"
+        f"bpy.ops.wm.open_mainfile(filepath={str(SCENES / 'plane4.blend')!r})\n"
+        "load_addon()\n"
+        "for o in bpy.data.objects: o.select_set(o.name == 'Plate')\n"
+        "s = bpy.context.scene.camnet\n"
+        "s.target_source, s.target_points, s.vertex_group = 'SELECTED', 'VERTEX_GROUP', 'targets'\n"
+        "s.count, s.intrinsics_source, s.template_camera = 4, 'TEMPLATE', bpy.data.objects['Camera']\n"
+        "s.radius, s.alpha_min, s.alpha_max, s.max_incidence = 2.0, 0.0, 80.0, 80.0\n"
+        "s.optimiser, s.seed, s.max_evaluations = 'de-minimax', 0, 3000\n"
+        "r = bpy.ops.camnet.optimise()\n"
+        "coll = [c for c in bpy.data.collections if c.get('camnet')][0]\n"
+        "print(json.dumps({'r': list(r), 'value': coll['camnet']['value']}))\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, env=ENV)
+    assert p.returncode == 0, p.stderr[-3000:]
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    assert got["r"] == ["FINISHED"]
+    assert got["value"] == pytest.approx(report(wheel_plane4)["criterion"]["value"], rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["plane3", "two_planes", "box_opposite_faces", "box_three_faces",
+                                  "box_three_faces_16", "suzanne"])
+def test_every_bundled_scene_runs(name, tmp_path):
+    out = tmp_path / name
+    p = wheel(["optimise", str(SCENES / f"{name}.optimise.json"), "--scene", str(SCENES / f"{name}.blend"),
+               "--out", str(out), "--quiet", "--max-evaluations", "400", "--no-plots"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    rep = report(out)
+    assert rep["criterion"]["unobservable"] == 0 or rep["criterion"]["value"] is None
+    assert len(rep["cameras"]) == rep["job"]["count"]
