@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jobs", type=int, default=1, help="processes to run in parallel (default 1)")
     s.add_argument("--shard", help="i/n: run only every n-th case starting at the i-th (1 ≤ i ≤ n)")
     s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    s.add_argument("--scene", help="a .blend file whose objects the job names (bpy wheel)")
     return p
 
 
@@ -274,9 +275,6 @@ def main(argv=None, in_blender: bool = False) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     try:
-        if args.command == "sweep":
-            from .sweep import run_sweep
-            return run_sweep(args)
         scene, writers = None, ()
         if in_blender or getattr(args, "scene", None):
             from .blender_scene import SceneAdapter, load_addon, open_scene
@@ -285,6 +283,9 @@ def main(argv=None, in_blender: bool = False) -> int:
                 open_scene(args.scene)
             scene = SceneAdapter(addon)
             writers = (scene.result_writer,)
+        if args.command == "sweep":
+            from .sweep import run_sweep
+            return run_sweep(args, scene, in_blender)
         return {"evaluate": run_evaluate, "optimise": run_optimise}[args.command](args, scene, writers)
     except InputError as exc:
         print(f"camnet: error: {exc}", file=sys.stderr)

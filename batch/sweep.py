@@ -78,15 +78,31 @@ def _fingerprint(job: dict, command: str) -> str:
     return hashlib.sha256(json.dumps([command, job], sort_keys=True).encode()).hexdigest()[:16]
 
 
-def run_case(command, job, job_path, out_dir) -> str:
-    """Run one case in this process; returns "done" or "error: ..." (a user mistake in that case)."""
-    from .cli import evaluate, optimise, write
+def run_case(command, job, job_path, out_dir, scene=None) -> str:
+    """Run one case in this process; returns "done" or "error: ..." (a user mistake in that case).
 
+    ``case.json`` (the case's job and fingerprint) is written first; ``report.json``, written atomically and
+    last by the command, then marks the case done."""
+    from argparse import Namespace
+
+    from . import cli
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "case.json").write_text(json.dumps({"fingerprint": _fingerprint(job, command), "job": job}))
+    args = Namespace(job=str(job_path), out=str(out_dir), quiet=True, no_plots=False, seed=None,
+                     max_evaluations=None, scene=None)
+    writers = (scene.result_writer,) if scene is not None else ()
+    method = job.get("method", "accuracy")
     try:
-        loaded = jobs.load_job_dict(job, Path(job_path), require=command)
-        outcome = evaluate(loaded) if command == "evaluate" else optimise(loaded, quiet=True)
-        outcome.report["sweep_case"] = {"fingerprint": _fingerprint(job, command)}
-        write(outcome, out_dir)
+        if method == "detectability":
+            cli.run_detectability(args, job, command, scene)
+        elif method == "stereo":
+            cli.run_stereo(args, job, command)
+        else:
+            loaded = jobs.load_job_dict(job, Path(job_path), require=command, scene=scene)
+            outcome = cli.evaluate(loaded) if command == "evaluate" else cli.optimise(loaded, quiet=True)
+            cli.write(outcome, out_dir, extra_writers=writers)
         return "done"
     except InputError as exc:
         return f"error: {exc}"
@@ -97,13 +113,31 @@ def _case_dir(out: Path, k: int) -> Path:
 
 
 def _is_done(out: Path, k: int, fingerprint: str) -> bool:
-    rep = _case_dir(out, k) / "report.json"
-    if not rep.exists():
+    case = _case_dir(out, k)
+    if not (case / "report.json").exists() or not (case / "case.json").exists():
         return False
     try:
-        return json.loads(rep.read_text())["sweep_case"]["fingerprint"] == fingerprint
+        return json.loads((case / "case.json").read_text())["fingerprint"] == fingerprint
     except (ValueError, KeyError, TypeError):
         return False
+
+
+def _headline(rep: dict) -> dict:
+    """The summary's method-independent columns from a report."""
+    if rep.get("method") == "detectability":
+        d = rep["detectability"]
+        return {"criterion": "J_dt", "value": repr(d["J"]) if d.get("J") is not None else "",
+                "unobservable": "", "sigma_max_worst": "", "evaluations": d.get("evaluations", ""),
+                "cameras": d.get("n_cameras") or ""}
+    if rep.get("method") == "stereo":
+        st = rep["stereo"]
+        return {"criterion": "objective", "value": repr(st["objective"]), "unobservable": st["violations"],
+                "sigma_max_worst": "", "evaluations": rep.get("optimiser", {}).get("evaluations", ""),
+                "cameras": len(st["rigs"])}
+    c = rep["criterion"]
+    return {"criterion": c["name"], "value": repr(c["value"]) if c["value"] is not None else "",
+            "unobservable": c["unobservable"], "sigma_max_worst": repr(rep["summary"]["sigma_max_worst"]),
+            "evaluations": rep.get("optimiser", {}).get("evaluations", ""), "cameras": len(rep["cameras"])}
 
 
 def write_summary(out: Path, keys, cases, command, base) -> int:
@@ -112,17 +146,14 @@ def write_summary(out: Path, keys, cases, command, base) -> int:
         fp = _fingerprint(case_job(base, keys, values), command)
         row = {"case": f"case-{k:04d}", **{key: json.dumps(v) for key, v in zip(keys, values)}}
         if _is_done(out, k, fp):
-            rep = json.loads((_case_dir(out, k) / "report.json").read_text())
-            c = rep["criterion"]
-            row.update(status="done", criterion=c["name"], value=repr(c["value"]) if c["value"] is not None else "",
-                       unobservable=c["unobservable"], sigma_max_worst=repr(rep["summary"]["sigma_max_worst"]),
-                       evaluations=rep.get("optimiser", {}).get("evaluations", ""))
+            row.update(status="done", **_headline(json.loads((_case_dir(out, k) / "report.json").read_text())))
         else:
             err = _case_dir(out, k) / "error.txt"
             row.update(status=("error: " + err.read_text().strip()) if err.exists() else "pending",
-                       criterion="", value="", unobservable="", sigma_max_worst="", evaluations="")
+                       criterion="", value="", unobservable="", sigma_max_worst="", evaluations="", cameras="")
         rows.append(row)
-    cols = ["case", *keys, "status", "criterion", "value", "unobservable", "sigma_max_worst", "evaluations"]
+    cols = ["case", *keys, "status", "criterion", "value", "unobservable", "sigma_max_worst", "evaluations",
+            "cameras"]
     tmp = out / ".summary.csv.tmp"
     with open(tmp, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
@@ -132,9 +163,21 @@ def write_summary(out: Path, keys, cases, command, base) -> int:
     return sum(r["status"] == "done" for r in rows)
 
 
+_SCENE = None  # the scene adapter of a worker process (sweeps over a Blender scene)
+
+
+def _init_scene_worker(scene_path):
+    global _SCENE
+    from .blender_scene import SceneAdapter, load_addon, open_scene
+
+    addon = load_addon()
+    open_scene(scene_path)
+    _SCENE = SceneAdapter(addon)
+
+
 def _worker(arg):
     command, job, job_path, out_dir = arg
-    status = run_case(command, job, job_path, out_dir)
+    status = run_case(command, job, job_path, out_dir, _SCENE)
     if status.startswith("error: "):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "error.txt").write_text(status[len("error: "):] + "\n")
@@ -153,14 +196,32 @@ def parse_shard(text: str | None) -> tuple[int, int]:
     return i, n
 
 
-def run_sweep(args) -> int:
+def _validate(job, job_path, command, scene):
+    from . import detect_jobs, stereo_jobs
+
+    method = job.get("method", "accuracy")
+    if method == "detectability":
+        detect_jobs.load_detect_job(job, Path(job_path), require=command, scene=scene)
+    elif method == "stereo":
+        stereo_jobs.load_stereo_job(job, Path(job_path), require=command)
+    elif method == "accuracy":
+        jobs.load_job_dict(job, Path(job_path), require=None, scene=scene)
+    else:
+        raise InputError(f"job method must be one of {', '.join(jobs.METHODS)}, got {json.dumps(method)}")
+
+
+def run_sweep(args, scene=None, in_blender: bool = False) -> int:
+    global _SCENE
     command, base, job_path, keys, cases = load_sweep(args.sweep)
     shard_i, shard_n = parse_shard(args.shard)
     if args.jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    if in_blender and args.jobs > 1:
+        raise InputError("inside Blender a sweep runs its cases one after the other: use --jobs 1, or --shard "
+                         "with several Blender processes, or python -m batch sweep --scene with the bpy wheel")
     # validate every case before running any (a user mistake anywhere stops the sweep, nothing written)
     for values in cases:
-        jobs.load_job_dict(case_job(base, keys, values), Path(job_path), require=None)
+        _validate(case_job(base, keys, values), job_path, command, scene)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     todo = []
@@ -187,10 +248,12 @@ def run_sweep(args) -> int:
                   file=sys.stderr)
 
     if args.jobs == 1 or len(todo) <= 1:
+        _SCENE = scene
         for _, status in map(_worker, todo):
             progress(status)
     else:
-        with ProcessPoolExecutor(min(args.jobs, len(todo))) as pool:
+        init = (_init_scene_worker, (args.scene,)) if getattr(args, "scene", None) else (None, ())
+        with ProcessPoolExecutor(min(args.jobs, len(todo)), initializer=init[0], initargs=init[1]) as pool:
             for _, status in pool.map(_worker, todo):
                 progress(status)
     errors = state["errors"]

@@ -134,3 +134,23 @@ def test_every_bundled_scene_runs(name, tmp_path):
     rep = report(out)
     assert rep["criterion"]["unobservable"] == 0 or rep["criterion"]["value"] is None
     assert len(rep["cameras"]) == rep["job"]["count"]
+
+
+def test_sweep_over_a_scene_serial_parallel_and_in_blender(tmp_path):
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"command": "optimise", "job": str(SCENES / "plane4.optimise.json"),
+                                 "grid": {"count": [3, 4], "optimiser.max_evaluations": [300]}}))
+    common = ["sweep", str(sweep), "--scene", str(SCENES / "plane4.blend"), "--quiet"]
+    assert wheel(common + ["--out", str(tmp_path / "s")]).returncode == 0
+    p = wheel(common + ["--out", str(tmp_path / "p"), "--jobs", "2"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    serial = (tmp_path / "s" / "summary.csv").read_text()
+    assert serial.count(",done,") == 2 and (tmp_path / "p" / "summary.csv").read_text() == serial
+    assert (tmp_path / "s" / "case-0001" / "result.blend").exists()
+    if BLENDER:
+        p = blender(SCENES / "plane4.blend", ["sweep", str(sweep), "--out", str(tmp_path / "b"), "--quiet"])
+        assert p.returncode == 0, p.stderr[-2000:]
+        inside = (tmp_path / "b" / "summary.csv").read_text()
+        assert inside.count(",done,") == 2  # the same cases; numbers equal up to numpy 1.24 vs 1.26 rounding
+        p = blender(SCENES / "plane4.blend", ["sweep", str(sweep), "--out", str(tmp_path / "j"), "--jobs", "2"])
+        assert p.returncode == 2 and "one after the other" in p.stderr
