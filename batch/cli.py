@@ -96,8 +96,35 @@ def evaluate(job) -> Outcome:
         for cam, a, b in zip(job.cameras, alpha, beta):
             cam["alpha"], cam["beta"] = a, b
     extra = {"timing": {"seconds": time.perf_counter() - t0}}
+    extra.update(_analyses(job, rotation, center, intrinsics))
     report = outputs.accuracy_report(job, job.cameras, result, "evaluate", extra)
     return Outcome(report, job.cameras, result, job)
+
+
+def _analyses(job, rotation, center, intrinsics) -> dict:
+    """What the job asks beyond the criterion: N-1 (always, for 3+ cameras) and mounting-error sensitivity."""
+    from core.analysis import mounting_sensitivity, n_minus_one
+
+    out = {}
+    if len(center) >= 3:
+        values, unobs = n_minus_one(job.model, rotation, center, intrinsics)
+        out["n_minus_one"] = {"worst_value": float(values.max()) if np.isfinite(values).all() else None,
+                              "worst_unobservable": int(unobs.max()),
+                              "lost": [{"camera": i + 1, "value": float(v) if np.isfinite(v) else None,
+                                        "unobservable": int(u)} for i, (v, u) in enumerate(zip(values, unobs))]}
+    if job.mounting is not None:
+        m = job.mounting
+        s = mounting_sensitivity(job.model, rotation, center, intrinsics, m["position"], m["angle"],
+                                 m["samples"], m["seed"])
+
+        def f(x):
+            return float(x) if np.isfinite(x) else None
+
+        out["mounting"] = {"position_tolerance": m["position"], "angle_tolerance_deg": m["angle"],
+                           "samples": m["samples"], "nominal": f(s.nominal), "worst": f(s.worst),
+                           "median": f(s.median), "p95": f(s.p95), "spread": f(s.spread),
+                           "infeasible_fraction": s.infeasible_fraction}
+    return out
 
 
 def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
@@ -112,29 +139,57 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
     max_evaluations = opt_spec.pop("max_evaluations", None)
     max_seconds = opt_spec.pop("max_seconds", None)
     t0 = time.perf_counter()
-    optimiser = make_optimiser(problem, name, seed=seed, max_evaluations=max_evaluations,
-                               max_seconds=max_seconds, callback=callback or _progress(quiet), **opt_spec)
-    res = optimiser.run()
+    fewest = None
+    if job.fewest is not None:
+        from core.analysis import fewest_cameras
+
+        fewest = fewest_cameras(problem, job.fewest["sigma"], job.fewest["n_max"], name, seed=seed,
+                                n_min=job.fewest["n_min"], full_curve=job.fewest["full_curve"],
+                                max_evaluations=max_evaluations, max_seconds=max_seconds, **opt_spec)
+        best = next((r for r in fewest.rows if r.count == fewest.count), None) or \
+            min(fewest.rows, key=lambda r: (r.unobservable, r.value))
+        problem = type(problem)(problem.model, problem.sphere, best.count, problem.intrinsics)
+        res_x = best.x
+        record = {"name": name, "seed": seed, "evaluations": int(sum(r.evaluations for r in fewest.rows)),
+                  "message": fewest.message}
+        history, method = None, name
+    else:
+        target = problem
+        if job.lose_one:
+            from core.analysis import LoseOneCamera
+            target = LoseOneCamera(problem)
+        optimiser = make_optimiser(target, name, seed=seed, max_evaluations=max_evaluations,
+                                   max_seconds=max_seconds, callback=callback or _progress(quiet), **opt_spec)
+        res = optimiser.run()
+        if res.x is None:
+            raise InputError("the optimiser evaluated no network (budget too small)")
+        res_x, history, method = res.x, res.history, res.method
+        record = {"name": res.method, "seed": seed, "evaluations": res.nfev, "generations": res.nit,
+                  "seconds": res.seconds, "success": res.success, "message": res.message,
+                  "judged_by": "worst case after losing any one camera" if job.lose_one else "the whole network",
+                  "history": {k: v for k, v in res.history.items() if k != "population"}}
+        if "population" in res.history:
+            record["population"] = res.history["population"]
     wall = time.perf_counter() - t0
-    if res.x is None:
-        raise InputError("the optimiser evaluated no network (budget too small)")
-    result = problem.result(res.x)
-    rotation, center = problem.network(res.x)
-    xs = res.x.reshape(problem.count, 2)
+    record["wall_seconds"] = wall
+    result = problem.result(res_x)
+    rotation, center = problem.network(res_x)
+    xs = res_x.reshape(problem.count, 2)
     cameras = [{"name": f"camnet.{i + 1:03d}", "rotation": rotation[i], "center": center[i],
                 "alpha": xs[i, 0], "beta": xs[i, 1]} for i in range(problem.count)]
-    history = {k: v for k, v in res.history.items() if k != "population"}
-    record = {"name": res.method, "seed": seed, "evaluations": res.nfev, "generations": res.nit,
-              "seconds": res.seconds, "wall_seconds": wall, "success": res.success, "message": res.message,
-              "history": history}
-    if "population" in res.history:
-        record["population"] = res.history["population"]
     extra = {"optimiser": record, "seed": seed, "timing": {"seconds": wall},
              "sphere": {"center": list(job.sphere.center), "radius": job.sphere.radius,
                         "alpha_min": job.sphere.alpha_min, "alpha_max": job.sphere.alpha_max,
                         "axis": list(job.sphere.axis)}}
+    if fewest is not None:
+        extra["fewest"] = {"sigma_required": fewest.sigma_required, "count": fewest.count, "message": fewest.message,
+                           "judged_by": "max_eigenvalue (sigma_max = its square root)",
+                           "rows": [{"count": r.count, "sigma_max": r.sigma_max if np.isfinite(r.sigma_max) else None,
+                                     "unobservable": r.unobservable, "meets": r.meets, "evaluations": r.evaluations}
+                                    for r in fewest.rows]}
+    extra.update(_analyses(job, rotation, center, job.intrinsics))
     report = outputs.accuracy_report(job, cameras, result, "optimise", extra)
-    return Outcome(report, cameras, result, job, res.history, res.method)
+    return Outcome(report, cameras, result, job, history, method)
 
 
 def write(outcome: Outcome, out_dir, plots: bool = True, extra_writers=()) -> None:
@@ -147,6 +202,9 @@ def write(outcome: Outcome, out_dir, plots: bool = True, extra_writers=()) -> No
         if plots and outcome.history is not None:
             from . import plots as pictures
             pictures.convergence(out.path("convergence.png"), outcome.history, outcome.method)
+        if plots and "fewest" in outcome.report:
+            from . import plots as pictures
+            pictures.accuracy_vs_count(out.path("accuracy_vs_count.png"), outcome.report["fewest"])
         for writer in extra_writers:
             writer(outcome, out)
         out.write_json("report.json", outcome.report)

@@ -18,7 +18,9 @@ from core.targets import Targets
 
 METHODS = ("accuracy", "detectability", "stereo")
 TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
-            "propagation", "criterion", "optimiser", "ellipsoids", "name"}
+            "propagation", "criterion", "optimiser", "ellipsoids", "name", "occluders", "self_occlusion", "fewest",
+            "robustness", "mounting"}
+OCCLUDER_KEYS = {"mesh", "objects", "collection"}
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
 NEEDS_BLENDER = ("needs a Blender scene: run it with "
                  "blender -b SCENE.blend --python batch/run.py -- COMMAND JOB.json --out DIR")
@@ -40,6 +42,9 @@ class Job:
     optimiser: dict = field(default_factory=dict)
     ellipsoid_k: float = 1.0
     ellipsoid_exaggeration: float | None = None
+    fewest: dict | None = None       # {"sigma", "n_max", "n_min", "full_curve"}
+    lose_one: bool = False
+    mounting: dict | None = None     # {"position", "angle", "samples", "seed"}
 
     def problem(self) -> AccuracyProblem:
         if self.sphere is None:
@@ -162,8 +167,9 @@ def parse_cameras(items, sphere: ViewingSphere | None) -> list[dict]:
     return out
 
 
-def parse_targets(spec, base: Path, scene=None) -> Targets:
-    """``{"csv": F}``, ``{"mesh": F.obj|F.ply, "source": ...}``, or scene objects/collection (in Blender)."""
+def parse_targets(spec, base: Path, scene=None) -> tuple:
+    """(Targets, own mesh (vertices, triangles) or None) from ``{"csv": F}``, ``{"mesh": F, "source": ...}``
+    or scene objects/collection (in Blender)."""
     _check_keys(spec, TARGET_KEYS, "job \"targets\"")
     given = [k for k in ("csv", "mesh", "objects", "collection") if k in spec]
     if len(given) != 1:
@@ -175,17 +181,59 @@ def parse_targets(spec, base: Path, scene=None) -> Targets:
     if kind == "csv":
         if "source" in spec:
             raise InputError("job targets: \"source\" applies to meshes and objects, not to a CSV")
-        return Targets.from_csv(base / spec["csv"])
+        return Targets.from_csv(base / spec["csv"]), None
     source = spec.get("source", "vertices")
     if kind == "mesh":
         from core.meshes import read_mesh
 
         if not isinstance(source, str):
             raise InputError("job targets from a mesh file: source must be \"vertices\" or \"faces\"")
-        return read_mesh(base / spec["mesh"]).targets(source, name=f"mesh {spec['mesh']}")
+        mesh = read_mesh(base / spec["mesh"])
+        return mesh.targets(source, name=f"mesh {spec['mesh']}"), (mesh.vertices, mesh.triangles())
     if scene is None:
         raise InputError(f"job targets from {kind} {NEEDS_BLENDER}")
-    return scene.targets(spec)
+    return scene.targets(spec), scene.triangles(scene.target_objects)
+
+
+def parse_occluders(spec, base: Path, scene=None) -> list:
+    """Occluder meshes: one spec or a list of ``{"mesh": F}`` | ``{"objects": [...]}`` | ``{"collection": C}``."""
+    from core.meshes import read_mesh
+
+    specs = spec if isinstance(spec, list) else [spec]
+    out = []
+    for i, o in enumerate(specs):
+        _check_keys(o, OCCLUDER_KEYS, f"job occluders[{i}]")
+        if "mesh" in o:
+            m = read_mesh(base / str(o["mesh"]))
+            out.append((m.vertices, m.triangles()))
+        else:
+            if scene is None:
+                raise InputError(f"job occluders from objects or a collection {NEEDS_BLENDER}")
+            out.append(scene.triangles(scene.occluder_objects(o)))
+    return out
+
+
+def build_occluder(parts, targets: Targets, scene=None):
+    """One occluder over all triangles (vertices, triangles) of ``parts``; None when there are none.
+
+    Hits within 1e-6 of the scene's size of a target are ignored (the spec), the scene being the bounding box
+    of the targets and the occluders.  Inside Blender the triangles go to ``mathutils.bvhtree``; elsewhere to
+    core's cube-map ray caster — both answer the same (tests/test_occlusion_backends.py).
+    """
+    parts = [(np.asarray(v, dtype=float).reshape(-1, 3), np.asarray(t, dtype=np.int64).reshape(-1, 3))
+             for v, t in parts if len(t)]
+    if not parts:
+        return None
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]
+    vertices = np.vstack([v for v, _ in parts])
+    triangles = np.vstack([t + o for (_, t), o in zip(parts, offsets)])
+    pts = np.vstack([vertices, targets.positions])
+    size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) or 1.0
+    if scene is not None:
+        return scene.occluder(vertices, triangles, 1e-6 * size)
+    from core.occlusion import MeshOccluder
+
+    return MeshOccluder(vertices, triangles, ignore_near=1e-6 * size)
 
 
 def load_job(path, require: str | None = None, scene=None) -> Job:
@@ -209,7 +257,15 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
     tspec = raw.get("targets")
     if tspec is None:
         raise InputError(f"job file {path}: \"targets\" is missing")
-    targets = parse_targets(tspec, path.parent, scene)
+    targets, own_mesh = parse_targets(tspec, path.parent, scene)
+    parts = []
+    self_occ = raw.get("self_occlusion", True)
+    if not isinstance(self_occ, bool):
+        raise InputError(f"self_occlusion must be true or false, got {json.dumps(self_occ)}")
+    if self_occ and own_mesh is not None:
+        parts.append(own_mesh)  # the targets' own mesh hides its far side (on by default)
+    if "occluders" in raw:
+        parts += parse_occluders(raw["occluders"], path.parent, scene)
     if "template_camera" in raw:
         if "camera" in raw:
             raise InputError("job: give either \"camera\" (intrinsics) or \"template_camera\", not both")
@@ -225,6 +281,7 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
         noise=parse_noise(raw.get("noise", "anisotropic")),
         propagation=raw.get("propagation", "gauss-markov"),
         criterion=raw.get("criterion", "max_variance"),
+        occluder=build_occluder(parts, targets, scene),
     )
     sphere = parse_sphere(raw["sphere"], targets) if "sphere" in raw else None
     count = None
@@ -253,6 +310,33 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
     if exag is not None and exag <= 0:
         raise InputError(f"ellipsoids exaggeration must be positive or \"auto\", got {exag}")
     job = Job(path, raw, targets, intrinsics, model, sphere, count, cameras, opt, k, exag)
+    if "fewest" in raw:
+        f = raw["fewest"]
+        _check_keys(f, {"sigma", "n_max", "n_min", "full_curve"}, "job \"fewest\"")
+        if "sigma" not in f or "n_max" not in f:
+            raise InputError("job \"fewest\" needs \"sigma\" (required 1σ, scene units) and \"n_max\"")
+        job.fewest = {"sigma": _number(f["sigma"], "fewest sigma"), "n_max": _number(f["n_max"], "fewest n_max", True),
+                      "n_min": _number(f.get("n_min", 2), "fewest n_min", True),
+                      "full_curve": bool(f.get("full_curve", True))}
+        if job.fewest["sigma"] <= 0:
+            raise InputError(f"fewest sigma must be positive, got {job.fewest['sigma']}")
+        if not 1 <= job.fewest["n_min"] <= job.fewest["n_max"]:
+            raise InputError(f"fewest needs 1 ≤ n_min ≤ n_max, got {job.fewest['n_min']} and {job.fewest['n_max']}")
+    if "robustness" in raw:
+        r = raw["robustness"]
+        _check_keys(r, {"lose_one"}, "job \"robustness\"")
+        job.lose_one = bool(r.get("lose_one", False))
+        if job.lose_one and count is not None and count < 3:
+            raise InputError("robustness lose_one needs a count of at least 3 cameras")
+    if "mounting" in raw:
+        m = raw["mounting"]
+        _check_keys(m, {"position", "angle", "samples", "seed"}, "job \"mounting\"")
+        job.mounting = {"position": _number(m.get("position", 0.0), "mounting position"),
+                        "angle": _number(m.get("angle", 0.0), "mounting angle"),
+                        "samples": _number(m.get("samples", 200), "mounting samples", True),
+                        "seed": _number(m.get("seed", 0), "mounting seed", True)}
+        if job.mounting["position"] < 0 or not 0 <= job.mounting["angle"] < 90 or job.mounting["samples"] < 1:
+            raise InputError("mounting needs position ≥ 0, angle in [0, 90) degrees and samples ≥ 1")
     if require == "evaluate" and not cameras:
         raise InputError(f"job file {path}: evaluate needs \"cameras\", the network to judge")
     if require == "optimise":

@@ -38,3 +38,29 @@ def convergence(path, history: dict, method: str) -> bool:
     fig.savefig(path)
     plt.close(fig)
     return True
+
+
+def accuracy_vs_count(path, fewest: dict) -> bool:
+    """Worst target's sigma_max of the best network found for each camera count, the tolerance marked."""
+    plt = _pyplot()
+    if plt is None:
+        return False
+    rows = [r for r in fewest["rows"] if r["sigma_max"] is not None]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2), dpi=110)
+    if rows:
+        ax.plot([r["count"] for r in rows], [r["sigma_max"] for r in rows], "o-", label="best network found")
+        for r in rows:
+            ax.plot(r["count"], r["sigma_max"], "o", color="g" if r["meets"] else "r", ms=8)
+    ax.axhline(fewest["sigma_required"], color="k", ls="--", lw=0.8, label=f"required {fewest['sigma_required']:g}")
+    if fewest["count"] is not None:
+        ax.axvline(fewest["count"], color="g", lw=0.8, label=f"fewest: {fewest['count']} cameras")
+    ax.set_yscale("log")
+    ax.set_xlabel("number of cameras")
+    ax.set_ylabel("worst target's sigma_max (scene units, 1σ)")
+    ax.set_title("Accuracy against the number of cameras")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return True

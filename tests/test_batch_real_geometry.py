@@ -1,0 +1,120 @@
+"""Batch jobs with real geometry: occluders, the targets' own mesh, fewest cameras, N-1, mounting error."""
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from batch.cli import main
+from core import AccuracyModel, Targets
+from core.meshes import Mesh, read_mesh
+from core.visibility import TriangleOccluder
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _obj(path, verts, faces):
+    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in verts) +
+                    "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in faces))
+    return path
+
+
+BOX = ([[-.15, -.15, .3], [.15, -.15, .3], [.15, .15, .3], [-.15, .15, .3], [-.15, -.15, .6], [.15, -.15, .6],
+        [.15, .15, .6], [-.15, .15, .6]],
+       [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
+
+
+@pytest.fixture
+def job_dir(tmp_path):
+    d = tmp_path / "job"
+    shutil.copytree(ROOT / "examples" / "plane4", d)
+    return d
+
+
+def _run(d, name, job, command="evaluate"):
+    (d / f"{name}.json").write_text(json.dumps(job))
+    out = d.parent / name
+    assert main([command, str(d / f"{name}.json"), "--out", str(out), "--quiet"]) == 0
+    return json.loads((out / "report.json").read_text()), out
+
+
+def test_occluder_mesh_hides_targets(job_dir):
+    _obj(job_dir / "box.obj", *BOX)
+    job = json.loads((job_dir / "evaluate.json").read_text())
+    free, _ = _run(job_dir, "free", job)
+    job["occluders"] = {"mesh": "box.obj"}
+    hidden, _ = _run(job_dir, "hidden", job)
+    views_free = np.array([t["views"] for t in free["targets"]])
+    views_hidden = np.array([t["views"] for t in hidden["targets"]])
+    assert (views_hidden <= views_free).all() and views_hidden.sum() < views_free.sum()
+    # the same numbers as core with the brute-force occluder
+    targets = Targets.from_csv(job_dir / "targets.csv")
+    m = read_mesh(job_dir / "box.obj")
+    R = np.array([c["rotation"] for c in hidden["cameras"]])
+    c = np.array([c["location"] for c in hidden["cameras"]])
+    from tests.conftest import WORKED_INTRINSICS
+    direct = AccuracyModel(targets, occluder=TriangleOccluder(m.vertices, m.triangles(), 1e-9)).evaluate_network(
+        R, c, WORKED_INTRINSICS)
+    assert direct.views.tolist() == views_hidden.tolist()
+    if direct.unobservable == 0:
+        assert hidden["criterion"]["value"] == pytest.approx(direct.value, rel=1e-12)
+
+
+def test_the_targets_own_mesh_occludes_by_default(job_dir):
+    # a floor with a wall standing on it: from one side the wall hides the floor behind it
+    g = np.linspace(-0.5, 0.5, 5)
+    verts = [[x, y, 0.0] for y in g for x in g] + [[0.0, -0.6, 0.0], [0.0, 0.6, 0.0], [0.0, 0.6, 0.6], [0.0, -0.6, 0.6]]
+    faces = [[j * 5 + i, j * 5 + i + 1, (j + 1) * 5 + i + 1, (j + 1) * 5 + i] for j in range(4) for i in range(4)]
+    faces += [[25, 26, 27, 28], [28, 27, 26, 25]]  # the wall, both sides
+    _obj(job_dir / "floor.obj", verts, faces)
+    job = json.loads((job_dir / "evaluate.json").read_text())
+    job["targets"] = {"mesh": "floor.obj", "source": "faces"}
+    job["cameras"] = [{"name": f"C{i}", "alpha": 50, "beta": b} for i, b in enumerate([0, 30, 330, 180])]
+    on, _ = _run(job_dir, "on", job)
+    job["self_occlusion"] = False
+    off, _ = _run(job_dir, "off", job)
+    v_on = np.array([t["views"] for t in on["targets"]])
+    v_off = np.array([t["views"] for t in off["targets"]])
+    assert (v_on <= v_off).all() and v_on.sum() < v_off.sum()
+    mesh = read_mesh(job_dir / "floor.obj")
+    t = mesh.targets("faces")
+    R = np.array([c["rotation"] for c in on["cameras"]])
+    c = np.array([c["location"] for c in on["cameras"]])
+    from tests.conftest import WORKED_INTRINSICS
+    direct = AccuracyModel(t, occluder=TriangleOccluder(mesh.vertices, mesh.triangles(), 1e-9)).evaluate_network(
+        R, c, WORKED_INTRINSICS)
+    assert direct.views.tolist() == v_on.tolist()
+
+
+def test_fewest_cameras_job(job_dir):
+    job = json.loads((job_dir / "optimise.json").read_text())
+    job["optimiser"] = {"name": "mga", "seed": 1}
+    job["fewest"] = {"sigma": 1e-9, "n_max": 4}
+    curve, _ = _run(job_dir, "curve", job, "optimise")
+    sig = {r["count"]: r["sigma_max"] for r in curve["fewest"]["rows"]}
+    assert curve["fewest"]["count"] is None and list(sig) == [2, 3, 4]
+    job["fewest"] = {"sigma": 0.5 * (sig[2] + sig[3]), "n_max": 4, "full_curve": False}
+    rep, out = _run(job_dir, "fewest", job, "optimise")
+    f = rep["fewest"]
+    assert f["count"] == 3 and [r["meets"] for r in f["rows"]] == [False, True]
+    assert len(rep["cameras"]) == 3 and rep["summary"]["sigma_max_worst"] <= f["sigma_required"]
+    assert (out / "accuracy_vs_count.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_lose_one_and_mounting(job_dir):
+    job = json.loads((job_dir / "optimise.json").read_text())
+    job["optimiser"] = {"name": "default", "seed": 0, "max_evaluations": 3000}
+    job["robustness"] = {"lose_one": True}
+    job["mounting"] = {"position": 0.002, "angle": 0.1, "samples": 50}
+    rep, _ = _run(job_dir, "robust", job, "optimise")
+    assert rep["optimiser"]["judged_by"].startswith("worst case after losing")
+    n1 = rep["n_minus_one"]
+    assert len(n1["lost"]) == 4 and n1["worst_unobservable"] == 0
+    assert n1["worst_value"] >= rep["criterion"]["value"]
+    m = rep["mounting"]
+    assert m["samples"] == 50 and m["worst"] >= m["median"] > 0 and m["nominal"] == pytest.approx(
+        rep["criterion"]["value"], rel=1e-12)
+    bad = dict(job, robustness={"lose_one": True}, count=2)
+    (job_dir / "bad.json").write_text(json.dumps(bad))
+    assert main(["optimise", str(job_dir / "bad.json"), "--out", str(job_dir.parent / "bad"), "--quiet"]) == 2
