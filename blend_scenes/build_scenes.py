@@ -115,6 +115,27 @@ def cube(scene, target_faces, n):
     return obj
 
 
+def reachable(obj, candidates, radius, alpha_max):
+    """The candidate vertices that two positions of the job's viewing sphere can see past the mesh itself
+    (the same test batch makes before optimising), so the bundled job is well posed."""
+    from core import AccuracyModel, AccuracyProblem, Targets, ViewingSphere
+    from core.designs import WORKED_CAMERA
+    from core.occlusion import MeshOccluder
+
+    me = obj.data
+    me.calc_loop_triangles()
+    m = np.array(obj.matrix_world)
+    verts = np.array([v.co[:] for v in me.vertices]) @ m[:3, :3].T + m[:3, 3]
+    tris = np.array([t.vertices[:] for t in me.loop_triangles])
+    normals = np.array([me.vertices[i].normal[:] for i in candidates]) @ np.linalg.inv(m[:3, :3])
+    targets = Targets.from_arrays(verts[candidates], normals)
+    size = float(np.linalg.norm(verts.max(axis=0) - verts.min(axis=0)))
+    model = AccuracyModel(targets, occluder=MeshOccluder(verts, tris, 1e-6 * size))
+    sphere = ViewingSphere(center=tuple(targets.centroid), radius=radius, alpha_max=alpha_max, axis=(0.0, -1.0, 0.0))
+    never = AccuracyProblem(model, sphere, 2, WORKED_CAMERA).unreachable_targets()
+    return np.delete(np.asarray(candidates), never)
+
+
 def job(path, name, objects, d, command, extra=None):
     spec = {"method": "accuracy", "name": name,
             "targets": {"objects": objects, "source": {"vertex_group": "targets"}},
@@ -145,6 +166,7 @@ def add_rig(scene, sphere_center, radius, angles, name="Rig"):
 
 
 def save(scene, name):
+    bpy.context.preferences.filepaths.save_version = 0  # no .blend1 backups beside the bundled files
     path = HERE / f"{name}.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True)
     print(f"camnet: wrote {path}")
@@ -171,7 +193,8 @@ def main():
         add_template_camera(scene, location=(4.0, -4.0, 3.5))
         job(HERE / f"{name}.optimise.json", d.title, ["Box"], d, "optimise")
         save(scene, name)
-    # a realistic object: Suzanne, targets on the vertices of its face (the side looking at -Y)
+    # a realistic object: Suzanne, targets on the vertices of its face (the side looking at -Y) that the
+    # job's viewing sphere can see past the head itself
     scene = empty_scene()
     bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(0.0, 0.0, 0.6))
     obj = bpy.context.active_object
@@ -179,6 +202,7 @@ def main():
     me = obj.data
     normals = np.array([v.normal[:] for v in me.vertices])
     front = np.flatnonzero(normals[:, 1] < -0.35)
+    front = reachable(obj, front, radius=3.0, alpha_max=75.0)
     obj.vertex_groups.new(name="targets").add([int(i) for i in front], 1.0, "REPLACE")
     add_template_camera(scene, location=(1.5, -3.5, 1.5))
     suz = {"method": "accuracy", "name": f"Suzanne's face: {len(front)} targets, 8 cameras in front",
