@@ -163,6 +163,12 @@ class SceneAdapter:
         return fn(self._objects(spec, "job objects", "MESH"))
 
     # ------------------------------------------------------------------ result.blend
+    @staticmethod
+    def _record(record: dict) -> dict:
+        """The optimiser record as the add-on stores it on the result: its scalar fields (no history)."""
+        keys = ("name", "seed", "evaluations", "generations", "seconds", "wall_seconds", "success", "message")
+        return {k: record[k] for k in keys if k in record and record[k] is not None}
+
     def result_writer(self, outcome, folder) -> None:
         """Draw the result as the add-on does (cameras, ellipsoids) and save a copy as result.blend."""
         io = self.io
@@ -173,7 +179,7 @@ class SceneAdapter:
         run = io.Run(command=outcome.report["command"], settings=self.settings(**kw), targets=job.targets,
                      model=job.model, result=outcome.result, intrinsics=job.intrinsics,
                      template=getattr(self, "template", None), target_objects=getattr(self, "target_objects", []),
-                     sphere=job.sphere, record=outcome.report.get("optimiser", {}))
+                     sphere=job.sphere, record=self._record(outcome.report.get("optimiser", {})))
         if run.command == "optimise":
             run.cameras = [io.PlacedCamera(c["name"], c["rotation"], c["center"], c.get("alpha"), c.get("beta"))
                            for c in outcome.cameras]
