@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import InputError
+from core.placement import ViewingSphere
 
 from . import jobs, outputs
 
@@ -148,7 +149,8 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
                                 max_evaluations=max_evaluations, max_seconds=max_seconds, **opt_spec)
         best = next((r for r in fewest.rows if r.count == fewest.count), None) or \
             min(fewest.rows, key=lambda r: (r.unobservable, r.value))
-        problem = type(problem)(problem.model, problem.sphere, best.count, problem.intrinsics)
+        problem = type(problem)(problem.model, problem.sphere, best.count, problem.intrinsics,
+                                problem.free_orientation)
         res_x = best.x
         record = {"name": name, "seed": seed, "evaluations": int(sum(r.evaluations for r in fewest.rows)),
                   "message": fewest.message}
@@ -174,13 +176,16 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
     record["wall_seconds"] = wall
     result = problem.result(res_x)
     rotation, center = problem.network(res_x)
-    xs = res_x.reshape(problem.count, 2)
+    xs = res_x.reshape(problem.count, problem.group_size)
     cameras = [{"name": f"camnet.{i + 1:03d}", "rotation": rotation[i], "center": center[i],
-                "alpha": xs[i, 0], "beta": xs[i, 1]} for i in range(problem.count)]
+                "params": xs[i].tolist()} for i in range(problem.count)]
+    if isinstance(job.sphere, ViewingSphere) and not problem.free_orientation:
+        for cam, (a, b) in zip(cameras, xs):
+            cam["alpha"], cam["beta"] = a, b
     extra = {"optimiser": record, "seed": seed, "timing": {"seconds": wall},
-             "sphere": {"center": list(job.sphere.center), "radius": job.sphere.radius,
-                        "alpha_min": job.sphere.alpha_min, "alpha_max": job.sphere.alpha_max,
-                        "axis": list(job.sphere.axis)}}
+             "search_space": {**job.sphere.to_json(), "orientation": "free" if problem.free_orientation else "aim"}}
+    if isinstance(job.sphere, ViewingSphere):
+        extra["sphere"] = job.sphere.to_json()
     if fewest is not None:
         extra["fewest"] = {"sigma_required": fewest.sigma_required, "count": fewest.count, "message": fewest.message,
                            "judged_by": "max_eigenvalue (sigma_max = its square root)",

@@ -19,7 +19,7 @@ from core.targets import Targets
 METHODS = ("accuracy", "detectability", "stereo")
 TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
             "propagation", "criterion", "optimiser", "ellipsoids", "name", "occluders", "self_occlusion", "fewest",
-            "robustness", "mounting"}
+            "robustness", "mounting", "region", "orientation", "aim", "depth_range"}
 OCCLUDER_KEYS = {"mesh", "objects", "collection"}
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
 NEEDS_BLENDER = ("needs a Blender scene: run it with "
@@ -42,16 +42,17 @@ class Job:
     optimiser: dict = field(default_factory=dict)
     ellipsoid_k: float = 1.0
     ellipsoid_exaggeration: float | None = None
+    free_orientation: bool = False
     fewest: dict | None = None       # {"sigma", "n_max", "n_min", "full_curve"}
     lose_one: bool = False
     mounting: dict | None = None     # {"position", "angle", "samples", "seed"}
 
     def problem(self) -> AccuracyProblem:
         if self.sphere is None:
-            raise InputError(f"job {self.path}: optimise needs a \"sphere\" (the search space)")
+            raise InputError(f"job {self.path}: optimise needs a \"sphere\" or a \"region\" (the search space)")
         if self.count is None:
             raise InputError(f"job {self.path}: optimise needs \"count\", the number of cameras")
-        return AccuracyProblem(self.model, self.sphere, self.count, self.intrinsics)
+        return AccuracyProblem(self.model, self.sphere, self.count, self.intrinsics, self.free_orientation)
 
 
 def _number(value, what: str, integer: bool = False) -> float:
@@ -132,6 +133,35 @@ def parse_sphere(d: dict, targets: Targets) -> ViewingSphere:
     if "axis" in d:
         kw["axis"] = tuple(_vector(d["axis"], "sphere axis"))
     return ViewingSphere(**kw)
+
+
+def parse_region(spec, aim, targets: Targets, base: Path, scene=None):
+    """``{"box": {"lo": [...], "hi": [...]}}`` | ``{"surface": {"mesh": F} | {"objects": [...]}}`` |
+    ``{"rail": [[x, y, z], ...]}``; cameras aim at ``aim`` ([x, y, z] or "targets", their centroid)."""
+    from core.meshes import read_mesh
+    from core.placement import BoxRegion, RailRegion, SurfaceRegion
+
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("box", "surface", "rail"):
+        raise InputError("job \"region\" must be one of {\"box\": {lo, hi}}, {\"surface\": {mesh | objects}} or "
+                         "{\"rail\": [points]}")
+    point = targets.centroid if aim == "targets" else _vector(aim, "aim")
+    kind, value = next(iter(spec.items()))
+    if kind == "box":
+        _check_keys(value, {"lo", "hi"}, "region box")
+        return BoxRegion(tuple(_vector(value.get("lo"), "region box lo")), tuple(_vector(value.get("hi"), "region box hi")),
+                         aim=point)
+    if kind == "rail":
+        if not isinstance(value, list):
+            raise InputError("region rail must be a list of points [x, y, z]")
+        return RailRegion([_vector(p, f"region rail point {i + 1}") for i, p in enumerate(value)], aim=point)
+    _check_keys(value, {"mesh", "objects", "collection"}, "region surface")
+    if "mesh" in value:
+        m = read_mesh(base / str(value["mesh"]))
+        return SurfaceRegion(m.vertices, m.triangles(), aim=point, name=f"surface {value['mesh']}")
+    if scene is None:
+        raise InputError(f"region surface from objects {NEEDS_BLENDER}")
+    v, t = scene.triangles(scene.occluder_objects(value))
+    return SurfaceRegion(v, t, aim=point)
 
 
 def parse_cameras(items, sphere: ViewingSphere | None) -> list[dict]:
@@ -282,8 +312,18 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
         propagation=raw.get("propagation", "gauss-markov"),
         criterion=raw.get("criterion", "max_variance"),
         occluder=build_occluder(parts, targets, scene),
+        depth_range=(tuple(_vector(raw["depth_range"], "depth_range", 2)) if "depth_range" in raw else None),
     )
     sphere = parse_sphere(raw["sphere"], targets) if "sphere" in raw else None
+    if "region" in raw:
+        if sphere is not None:
+            raise InputError("job: give either \"sphere\" or \"region\" (the search space), not both")
+        sphere = parse_region(raw["region"], raw.get("aim", "targets"), targets, path.parent, scene)
+    elif "aim" in raw:
+        raise InputError("job \"aim\" applies to a \"region\" (a sphere's cameras look at its centre)")
+    orientation = raw.get("orientation", "aim")
+    if orientation not in ("aim", "free"):
+        raise InputError(f"orientation must be \"aim\" (look at the aim) or \"free\", got {json.dumps(orientation)}")
     count = None
     if "count" in raw:
         count = _number(raw["count"], "count", integer=True)
@@ -310,6 +350,7 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
     if exag is not None and exag <= 0:
         raise InputError(f"ellipsoids exaggeration must be positive or \"auto\", got {exag}")
     job = Job(path, raw, targets, intrinsics, model, sphere, count, cameras, opt, k, exag)
+    job.free_orientation = orientation == "free"
     if "fewest" in raw:
         f = raw["fewest"]
         _check_keys(f, {"sigma", "n_max", "n_min", "full_curve"}, "job \"fewest\"")

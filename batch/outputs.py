@@ -34,6 +34,8 @@ def camera_entries(job, cameras) -> list[dict]:
                "principal_point": list(k.principal_point), "resolution": list(k.resolution)}
         if "alpha" in cam:
             row["alpha"], row["beta"] = float(cam["alpha"]), float(cam["beta"])
+        if "params" in cam:
+            row["params"] = [float(v) for v in cam["params"]]
         rows.append(row)
     return rows
 

@@ -253,7 +253,7 @@ class AccuracyModel:
 
     def __init__(self, targets: Targets, max_incidence: float = 80.0, noise: NoiseModel | None = None,
                  propagation: str = "gauss-markov", criterion: str = "max_variance",
-                 occluder: Occluder | None = None):
+                 occluder: Occluder | None = None, depth_range: tuple | None = None):
         if not np.isfinite(max_incidence) or not 0.0 < max_incidence < 90.0:
             raise InputError(f"max_incidence must be an angle in degrees strictly between 0 and 90, got {max_incidence!r}")
         if propagation not in PROPAGATIONS:
@@ -268,6 +268,13 @@ class AccuracyModel:
         self.criterion = criterion
         self.occluder = occluder
         self._occlusion_cache: dict = {}
+        # focus / depth of field: targets count as seen only at depths z in [near, far] (None: any depth)
+        if depth_range is not None:
+            near, far = (float(v) for v in depth_range)
+            if not (np.isfinite(near) and np.isfinite(far) and 0 <= near < far):
+                raise InputError(f"depth_range must be [near, far] with 0 ≤ near < far, got {list(depth_range)!r}")
+            depth_range = (near, far)
+        self.depth_range = depth_range
 
     # ---------------------------------------------------------------- the vectorised core
     def _blocked(self, centers: np.ndarray, target_idx: np.ndarray) -> np.ndarray:
@@ -332,6 +339,8 @@ class AccuracyModel:
         nx, ny, nz = nc[:, 0], nc[:, 1], nc[:, 2]
         # step 2: visibility (front, image, incidence; then occluders)
         vis, cos_t, iz = geometric_visibility(x, y, z, nx, ny, nz, terms["bounds"], self.cos_max, sc)
+        if self.depth_range is not None:
+            vis &= (z >= self.depth_range[0]) & (z <= self.depth_range[1])
         if self.occluder is not None and vis.any():
             p_idx, m_idx, t_idx = np.nonzero(vis)
             blocked = self._blocked(cams.center[p_idx, m_idx], t_idx + t0)

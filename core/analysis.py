@@ -57,7 +57,8 @@ def fewest_cameras(problem: AccuracyProblem, sigma_required: float, n_max: int, 
     if isinstance(n_max, bool) or not float(n_max).is_integer() or n_max < max(1, n_min):
         raise InputError(f"maximum camera count n* must be a whole number ≥ {max(1, n_min)}, got {n_max!r}")
     m = problem.model
-    model = AccuracyModel(m.targets, m.max_incidence, m.noise, m.propagation, "max_eigenvalue", m.occluder)
+    model = AccuracyModel(m.targets, m.max_incidence, m.noise, m.propagation, "max_eigenvalue", m.occluder,
+                          m.depth_range)
     out = FewestResult(float(sigma_required), None, None)
     for count in range(int(n_min), int(n_max) + 1):
         sub = replace(problem, model=model, count=count)
@@ -99,8 +100,9 @@ class LoseOneCamera:
         self._keep = np.array([[j for j in range(m) if j != i] for i in range(m)])   # (M, M-1)
 
     def _expand(self, x) -> np.ndarray:
-        x = np.asarray(x, dtype=float).reshape(-1, self.count, 2)
-        return x[:, self._keep].reshape(-1, (self.count - 1) * 2)                    # (P*M, 2(M-1))
+        g = self.group_size
+        x = np.asarray(x, dtype=float).reshape(-1, self.count, g)
+        return x[:, self._keep].reshape(-1, (self.count - 1) * g)                    # (P*M, g(M-1))
 
     def cameras(self, x) -> CameraBatch:
         sub = replace(self.base, count=self.count - 1)

@@ -13,49 +13,72 @@ import numpy as np
 from .accuracy import AccuracyModel, CameraBatch, NetworkResult
 from .camera import Intrinsics
 from .errors import InputError
-from .placement import ViewingSphere
+from .camera import look_at_rotation
+from .placement import ViewingSphere, free_rotation
 
 
 @dataclass
 class AccuracyProblem:
-    """``count`` cameras on a viewing sphere, variables ``(α_1, β_1, …, α_M, β_M)`` in degrees."""
+    """``count`` cameras in a search space.
+
+    ``sphere`` is the region cameras live in: the paper's :class:`~core.placement.ViewingSphere` (variables
+    ``(α_1, β_1, …, α_M, β_M)`` in degrees), or a box, surface or rail region (core/placement.py).  Cameras look
+    at the region's aim (the sphere's centre; for other regions the targets' centroid unless given), or, with
+    ``free_orientation``, each gets three more variables: yaw ∈ [0°, 360°), pitch ∈ [−90°, 90°] and roll ∈
+    [−180°, 180°) (see :func:`core.placement.free_rotation`).
+    """
 
     model: AccuracyModel
-    sphere: ViewingSphere
+    sphere: object
     count: int
     intrinsics: Intrinsics
+    free_orientation: bool = False
 
     def __post_init__(self):
         if isinstance(self.count, bool) or not float(self.count).is_integer() or self.count < 1:
             raise InputError(f"count (number of cameras) must be a whole number ≥ 1, got {self.count!r}")
         self.count = int(self.count)
-
-    @property
-    def dim(self) -> int:
-        return 2 * self.count
-
-    @property
-    def bounds(self) -> np.ndarray:
-        """(dim, 2) lower/upper bounds; β's upper bound 360 is the same point as 0."""
-        b = np.empty((self.dim, 2))
-        b[0::2] = (self.sphere.alpha_min, self.sphere.alpha_max)
-        b[1::2] = (0.0, 360.0)
-        return b
-
-    @property
-    def periodic(self) -> np.ndarray:
-        p = np.zeros(self.dim, dtype=bool)
-        p[1::2] = True
-        return p
+        aim = getattr(self.sphere, "aim", None)
+        self._aim = self.model.targets.centroid if aim is None else np.asarray(aim, dtype=float)
 
     @property
     def group_size(self) -> int:
         """Variables per camera: the criterion is invariant to relabelling these groups."""
-        return 2
+        return self.sphere.n_params + (3 if self.free_orientation else 0)
+
+    @property
+    def dim(self) -> int:
+        return self.group_size * self.count
+
+    def _group_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        b, per = np.asarray(self.sphere.bounds, dtype=float), np.asarray(self.sphere.periodic, dtype=bool)
+        if self.free_orientation:
+            b = np.vstack([b, [[0.0, 360.0], [-90.0, 90.0], [-180.0, 180.0]]])
+            per = np.concatenate([per, [True, False, True]])
+        return b, per
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(dim, 2) lower/upper bounds; a periodic variable's upper bound is the same point as its lower one."""
+        return np.tile(self._group_bounds()[0], (self.count, 1))
+
+    @property
+    def periodic(self) -> np.ndarray:
+        return np.tile(self._group_bounds()[1], self.count)
+
+    def _poses(self, params) -> tuple[np.ndarray, np.ndarray]:
+        """(rotation (..., 3, 3), centre (..., 3)) from per-camera parameters (..., group_size)."""
+        k = self.sphere.n_params
+        center = self.sphere.param_positions(params[..., :k])
+        if self.free_orientation:
+            rotation = free_rotation(params[..., k], params[..., k + 1], params[..., k + 2])
+        else:
+            rotation = look_at_rotation(center, self._aim)
+        return rotation, center
 
     def cameras(self, x) -> CameraBatch:
-        x = np.asarray(x, dtype=float).reshape(-1, self.count, 2)
-        rotation, center = self.sphere.poses(x[..., 0], x[..., 1])
+        x = np.asarray(x, dtype=float).reshape(-1, self.count, self.group_size)
+        rotation, center = self._poses(x)
         return CameraBatch.from_poses(rotation, center, self.intrinsics)
 
     def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
@@ -67,20 +90,19 @@ class AccuracyProblem:
 
     def network(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (M, 3, 3), centre (M, 3)) of one network."""
-        x = np.asarray(x, dtype=float).reshape(self.count, 2)
-        return self.sphere.poses(x[:, 0], x[:, 1])
+        return self._poses(np.asarray(x, dtype=float).reshape(self.count, self.group_size))
 
-    def unreachable_targets(self, step_deg: float = 2.0) -> np.ndarray:
-        """Indices of targets seen from fewer than two camera positions of the search space.
+    def unreachable_targets(self) -> np.ndarray:
+        """Indices of targets seen from fewer than two sampled positions of the search space.
 
-        The sphere is sampled every ``step_deg`` degrees in α and β; such targets are unobservable from any
-        network, so no optimiser can help.
+        The region is sampled (the sphere every 2° in α and β); cameras look at the aim.  Such targets are
+        unobservable from any network, so no optimiser can help.  With free orientation the check is skipped
+        (a camera may turn to any target).
         """
-        s = self.sphere
-        n_alpha = max(2, int(np.ceil((s.alpha_max - s.alpha_min) / step_deg)) + 1)
-        A, B = np.meshgrid(np.linspace(s.alpha_min, s.alpha_max, n_alpha), np.arange(0.0, 360.0, step_deg),
-                           indexing="ij")
-        rotation, center = s.poses(A.ravel(), B.ravel())
+        if self.free_orientation:
+            return np.zeros(0, dtype=np.int64)
+        center = self.sphere.samples()
+        rotation = look_at_rotation(center, self._aim)
         cams = CameraBatch.from_poses(rotation[None], center[None], self.intrinsics)
         seen = self.model.visibility(cams)[0].sum(axis=0)
         return np.flatnonzero(seen < 2)
@@ -89,10 +111,11 @@ class AccuracyProblem:
         never = self.unreachable_targets()
         if len(never):
             s = self.sphere
+            where = (f"the viewing sphere (radius {s.radius:g}, alpha {s.alpha_min:g}-{s.alpha_max:g} degrees)"
+                     if isinstance(s, ViewingSphere) else f"the {s.to_json()['kind']} region")
             raise InputError(
                 f"{len(never)} of {len(self.model.targets)} targets (first: target {never[0] + 1}) cannot be seen "
-                f"from two positions of the viewing sphere (radius {s.radius:g}, alpha {s.alpha_min:g}-"
-                f"{s.alpha_max:g} degrees): widen the alpha range, change the radius or the lens")
+                f"from two positions of {where}: widen the search space, move it or change the lens")
 
     def result(self, x) -> NetworkResult:
         rotation, center = self.network(x)
