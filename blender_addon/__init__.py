@@ -1,7 +1,9 @@
 """camnet for Blender: select target meshes, choose a camera count, click Optimise.
 
 camnet places real cameras where they measure the targets most accurately (Olague & Mohr's EPOCA model) and
-draws every target's uncertainty ellipsoid.  Sidebar: 3D Viewport > N > camnet.
+draws every target's uncertainty ellipsoid; it also finds the fewest cameras on a circle that detect marked
+objects in any resting pose (He et al.'s detectability) and places stereo rigs in a room to meet resolution
+requirements around pivots (Malik & Bajcsy).  Sidebar: 3D Viewport > N > camnet.
 
 Runs as a legacy add-on on Blender 3.4+ (``bl_info``) and as an extension on 4.2+ (``blender_manifest.toml``
 beside this file).  The pure-Python ``core`` package is bundled inside the add-on by tools/build_addon.py.
@@ -17,9 +19,9 @@ bl_info = {
     "category": "3D View",
 }
 
-from . import dependencies, operators, panels, properties  # noqa: E402
+from . import dependencies, operators, overlay, panels, properties  # noqa: E402
 
-_modules = (properties, operators, panels)
+_modules = (properties, operators, panels, overlay)
 
 
 def register():

@@ -5,9 +5,13 @@ into core objects, run core, let scene_io write the result.  A user mistake is a
 it is reported with ``self.report({'ERROR'}, ...)`` and the operator returns CANCELLED with the scene
 untouched (nothing is written before the run has succeeded).
 
-Optimise invoked from the UI is modal: a window timer, one optimiser step per TIMER event, progress in the
-status bar and the panel, ESC (or the panel's Cancel) stops it and leaves the scene as it was; the timer is
-removed on every way out.  In background mode, or called from a script (EXEC_DEFAULT), it runs to the end.
+Optimise runs the method chosen in the settings (``method``): accuracy (cameras on a viewing sphere), stereo
+(rigs in a room: the global search step by step, then the refinement as its last step) or detectability (one
+call of the two-level search, about a second: always synchronous).  Accuracy and stereo invoked from the UI
+are modal: a window timer, one optimiser step per TIMER event, progress in the status bar and the panel, ESC
+(or the panel's Cancel) stops it and leaves the scene as it was; the timer is removed on every way out.  In
+background mode, or called from a script (EXEC_DEFAULT), they run to the end.  Evaluate judges accuracy
+networks only.
 """
 from __future__ import annotations
 
@@ -35,12 +39,13 @@ class Progress:
     unobservable = 0
     started = 0.0
     method = ""
+    kind = "accuracy"            # accuracy: (unobservable, value); stereo: (infeasible?, objective or penalty)
 
     @classmethod
-    def start(cls, method: str):
+    def start(cls, method: str, kind: str = "accuracy"):
         cls.running, cls.cancel_requested = True, False
         cls.generation = cls.evaluations = cls.unobservable = 0
-        cls.best, cls.started, cls.method = float("inf"), time.perf_counter(), method
+        cls.best, cls.started, cls.method, cls.kind = float("inf"), time.perf_counter(), method, kind
 
     @classmethod
     def update(cls, opt):
@@ -52,22 +57,36 @@ class Progress:
         cls.running = cls.cancel_requested = False
 
     @classmethod
+    def _best(cls, long: bool) -> str:
+        if cls.kind == "stereo":
+            if not cls.generation and not np.isfinite(cls.best):
+                return "…"
+            return f"{cls.best:.4g}" if not cls.unobservable else f"infeasible (penalty {cls.best:.3g})"
+        if np.isfinite(cls.best):
+            return f"{cls.best:.4g}"
+        if not cls.generation:
+            return "…"
+        return f"infeasible ({cls.unobservable} unobservable)" if long else "infeasible"
+
+    @classmethod
     def rows(cls) -> list[tuple[str, str]]:
-        best = f"{cls.best:.4g}" if np.isfinite(cls.best) else ("infeasible" if cls.generation else "…")
-        return [("optimiser", cls.method), ("generation", f"{cls.generation}"), ("best", best),
+        return [("optimiser", cls.method), ("generation", f"{cls.generation}"), ("best", cls._best(False)),
                 ("evaluations", f"{cls.evaluations}"),
                 ("time", f"{time.perf_counter() - cls.started:.1f} s")]
 
     @classmethod
     def text(cls) -> str:
-        best = f"{cls.best:.4g}" if np.isfinite(cls.best) else (
-            f"infeasible ({cls.unobservable} unobservable)" if cls.generation else "…")
-        return (f"camnet {cls.method}: generation {cls.generation}, best {best}, {cls.evaluations} evaluations, "
-                f"{time.perf_counter() - cls.started:.1f} s")
+        what = "stereo " if cls.kind == "stereo" else ""
+        return (f"camnet {what}{cls.method}: generation {cls.generation}, best {cls._best(True)}, "
+                f"{cls.evaluations} evaluations, {time.perf_counter() - cls.started:.1f} s")
 
 
-def _optimiser_factory():
-    """core.optimise.make_optimiser, or an InputError saying what to install when scipy is missing."""
+def _optimiser_factory(name: str = "de-minimax"):
+    """core.optimise.make_optimiser, or an InputError saying what to install when scipy is missing and the
+    optimiser needs it (de-minimax; mga and random run on numpy alone)."""
+    if name in ("de-minimax", "default") and not dependencies.scipy_available():
+        raise InputError(f"Optimise needs scipy for the de-minimax optimiser; install it with: "
+                         f"{dependencies.install_hint()} (or choose the mga or random optimiser)")
     try:
         from .core.optimise import make_optimiser
     except ImportError as exc:
@@ -77,6 +96,13 @@ def _optimiser_factory():
     return make_optimiser
 
 
+def _scipy_needed(exc: ImportError, what: str) -> InputError:
+    """An ImportError of scipy as the user's to fix (what to install); anything else is re-raised."""
+    if dependencies.scipy_available():
+        raise exc
+    return InputError(f"{what} needs scipy ({exc}); install it with: {dependencies.install_hint()}")
+
+
 class _SettingsOperator:
     """Shared by Optimise and Evaluate: the settings as (hidden, never remembered) keyword arguments."""
 
@@ -84,9 +110,110 @@ class _SettingsOperator:
         return properties.settings_from(context.scene, self)
 
 
+class _AccuracyRun:
+    """Accuracy: cameras on the viewing sphere, one optimiser generation per step."""
+
+    kind = "accuracy"
+
+    def __init__(self, operator, context, s):
+        make_optimiser = _optimiser_factory(s.optimiser)
+        self.operator, self.s = operator, s
+        self.inputs = scene_io.optimise_inputs(context.scene, context.view_layer, s)
+        self.opt = make_optimiser(self.inputs.problem, s.optimiser, seed=s.seed,
+                                  max_evaluations=s.max_evaluations or None, max_seconds=s.max_seconds or None)
+
+    def finish(self, context, wall_start: float):
+        op, s, inputs, opt = self.operator, self.s, self.inputs, self.opt
+        res = opt.result()
+        if res.x is None:
+            op.report({"ERROR"}, "Optimiser: it evaluated no network (raise max evaluations or max seconds)")
+            return {"CANCELLED"}
+        problem = inputs.problem
+        result = problem.result(res.x)
+        rotation, center = problem.network(res.x)
+        xs = np.asarray(res.x).reshape(problem.count, 2)
+        cameras = [scene_io.PlacedCamera(f"camnet camera {i + 1}", rotation[i], center[i], xs[i, 0], xs[i, 1])
+                   for i in range(problem.count)]
+        record = {"name": res.method, "seed": s.seed, "evaluations": int(res.nfev), "generations": int(res.nit),
+                  "seconds": float(res.seconds), "wall_seconds": time.perf_counter() - wall_start,
+                  "success": bool(res.success), "message": res.message}
+        run = scene_io.Run("optimise", s, inputs.targets, inputs.model, result, intrinsics=inputs.intrinsics,
+                           template=inputs.template, cameras=cameras, sphere=inputs.sphere, record=record,
+                           target_objects=inputs.target_objects)
+        scene_io.write_result(context.scene, run)
+        if result.unobservable:
+            op.report({"WARNING"}, f"camnet: no feasible network found: {result.unobservable} of "
+                                   f"{len(inputs.targets)} targets unobservable ({res.message})")
+        else:
+            op.report({"INFO"}, f"camnet: {result.criterion} = {result.value:.4g} with {problem.count} cameras "
+                                f"({res.nfev} evaluations, {res.seconds:.1f} s)")
+        return {"FINISHED"}
+
+
+class _StereoRun:
+    """Stereo: the global search one generation per step (de-minimax without its polish: the problem has
+    no per-target values), then problem.refine as the last step (core.stereo.optimise's sequence)."""
+
+    kind = "stereo"
+
+    def __init__(self, operator, context, s):
+        self.operator, self.s = operator, s
+        try:
+            make_optimiser = _optimiser_factory(s.optimiser)
+            self.inputs = scene_io.stereo_inputs(context.scene, context.view_layer, s)
+        except ImportError as exc:
+            raise _scipy_needed(exc, "Stereo") from None
+        if s.stereo_refine and s.stereo_refine_evaluations < 1:
+            raise InputError(f"Stereo optimiser: refine evaluations must be a whole number ≥ 1, got "
+                             f"{s.stereo_refine_evaluations}")
+        self.opt = None
+        if s.stereo_problem != "BASELINE":
+            options = {"polish": False} if s.optimiser in ("de-minimax", "default") else {}
+            self.opt = make_optimiser(self.inputs.problem, s.optimiser, seed=s.seed,
+                                      max_evaluations=s.max_evaluations or scene_io.STEREO_DEFAULT_EVALUATIONS,
+                                      max_seconds=s.max_seconds or None, **options)
+
+    def finish(self, context, wall_start: float):
+        from .core import stereo as st
+
+        op, s, inputs = self.operator, self.s, self.inputs
+        problem = inputs.problem
+        if self.opt is None:                       # baseline: the placement itself, no search
+            x = st.baseline_x(problem)
+            record = {"name": "baseline", "evaluations": 1, "wall_seconds": time.perf_counter() - wall_start}
+        else:
+            res = self.opt.result()
+            if res.x is None:
+                op.report({"ERROR"}, "Optimiser: it evaluated no network (raise max evaluations or max seconds)")
+                return {"CANCELLED"}
+            x = res.x
+            record = {"name": res.method, "seed": s.seed, "evaluations": int(res.nfev), "generations": int(res.nit),
+                      "seconds": float(res.seconds), "success": bool(res.success), "message": res.message,
+                      "refined": False, "refine_evaluations": 0, "search_x": [float(v) for v in x]}
+            if s.stereo_refine:
+                t0 = time.perf_counter()
+                ref = problem.refine(x, max_evaluations=s.stereo_refine_evaluations)
+                x = ref.x
+                record.update(refined=bool(ref.improved), refine_evaluations=int(ref.nfev),
+                              refine_seconds=time.perf_counter() - t0, refine_message=ref.message,
+                              evaluations=int(res.nfev + ref.nfev))
+            record["wall_seconds"] = time.perf_counter() - wall_start
+        result = problem.result(x)
+        run = scene_io.StereoRun(s, inputs, np.asarray(x, dtype=float), result, record)
+        scene_io.write_stereo_result(context.scene, run)
+        if result.feasible:
+            op.report({"INFO"}, f"camnet stereo: {len(result.rigs)} rigs, objective {result.objective:.4g}, every "
+                                f"requirement met ({record['evaluations']} evaluations)")
+        else:
+            op.report({"WARNING"}, f"camnet stereo: {len(result.rigs)} rigs placed, but {result.violations} "
+                                   "constraint items are not met (see the panel)")
+        return {"FINISHED"}
+
+
 class CAMNET_OT_optimise(_SettingsOperator, Operator):
-    """Place the chosen number of cameras on the viewing sphere so that the targets are measured most
-    accurately, and draw the uncertainty ellipsoid of every target (replaces the previous camnet result)"""
+    """Run the chosen method: place cameras on the viewing sphere (accuracy, with uncertainty ellipsoids), the
+    fewest cameras on the best circle (detectability) or stereo rigs in the room (stereo); replaces the
+    previous camnet result"""
 
     bl_idname = "camnet.optimise"
     bl_label = "Optimise"
@@ -101,76 +228,79 @@ class CAMNET_OT_optimise(_SettingsOperator, Operator):
 
     # ---------------------------------------------------------------- the run
     def _prepare(self, context):
-        """(settings, inputs, optimiser) or None after reporting the user's mistake."""
+        """The run (accuracy or stereo) ready to step, or None after reporting the user's mistake."""
         try:
-            make_optimiser = _optimiser_factory()
             s = self.settings(context)
-            inputs = scene_io.optimise_inputs(context.scene, context.view_layer, s)
-            opt = make_optimiser(inputs.problem, s.optimiser, seed=s.seed, max_evaluations=s.max_evaluations or None,
-                                 max_seconds=s.max_seconds or None)
+            cls = _StereoRun if s.method == "STEREO" else _AccuracyRun
+            if s.method not in ("ACCURACY", "STEREO"):
+                raise InputError(f"Method: must be ACCURACY, DETECTABILITY or STEREO, got {s.method!r}")
+            return cls(self, context, s)
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return None
-        return s, inputs, opt
 
-    def _finish(self, context, s, inputs, opt, wall_start: float):
-        res = opt.result()
-        if res.x is None:
-            self.report({"ERROR"}, "Optimiser: it evaluated no network (raise max evaluations or max seconds)")
-            return {"CANCELLED"}
-        problem = inputs.problem
-        result = problem.result(res.x)
-        rotation, center = problem.network(res.x)
-        xs = np.asarray(res.x).reshape(problem.count, 2)
-        cameras = [scene_io.PlacedCamera(f"camnet camera {i + 1}", rotation[i], center[i], xs[i, 0], xs[i, 1])
-                   for i in range(problem.count)]
-        record = {"name": res.method, "seed": s.seed, "evaluations": int(res.nfev), "generations": int(res.nit),
-                  "seconds": float(res.seconds), "wall_seconds": time.perf_counter() - wall_start,
-                  "success": bool(res.success), "message": res.message}
-        run = scene_io.Run("optimise", s, inputs.targets, inputs.model, result, intrinsics=inputs.intrinsics,
-                           template=inputs.template, cameras=cameras, sphere=inputs.sphere, record=record,
-                           target_objects=inputs.target_objects)
+    def _finish(self, context, run, wall_start: float):
         try:
-            scene_io.write_result(context.scene, run)
+            return run.finish(context, wall_start)
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        if result.unobservable:
-            self.report({"WARNING"}, f"camnet: no feasible network found: {result.unobservable} of "
-                                     f"{len(inputs.targets)} targets unobservable ({res.message})")
+
+    def _detectability(self, context):
+        """One call of the two-level search (about a second): synchronous from the UI too."""
+        wall = time.perf_counter()
+        try:
+            s = self.settings(context)
+            try:
+                inputs = scene_io.detectability_inputs(context.scene, context.view_layer, s)
+                result = scene_io.detectability_search(inputs, s)
+            except ImportError as exc:
+                raise _scipy_needed(exc, "Detectability") from None
+            record = {"name": "two-level search", "seconds": float(result.seconds),
+                      "evaluations": int(result.evaluations), "wall_seconds": time.perf_counter() - wall}
+            scene_io.write_detectability_result(context.scene, scene_io.DetectabilityRun(s, inputs, result, record))
+        except InputError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if result.feasible:
+            self.report({"INFO"}, f"camnet detectability: N_cm* = {result.n_cameras}, γ* = {result.gamma:.2f}°, "
+                                  f"G = {result.G:.4f}, J_dt = {result.J:.4f} ({result.seconds:.1f} s)")
         else:
-            self.report({"INFO"}, f"camnet: {result.criterion} = {result.value:.4g} with {problem.count} cameras "
-                                  f"({res.nfev} evaluations, {res.seconds:.1f} s)")
+            self.report({"WARNING"}, f"camnet detectability: {result.message}; drew {result.best_n_cameras} cameras "
+                                     f"at γ = {result.best_gamma:.2f}°")
         return {"FINISHED"}
 
     def execute(self, context):
+        if self.settings(context).method == "DETECTABILITY":
+            return self._detectability(context)
         wall = time.perf_counter()
-        prepared = self._prepare(context)
-        if prepared is None:
+        run = self._prepare(context)
+        if run is None:
             return {"CANCELLED"}
-        s, inputs, opt = prepared
         try:
-            while not opt.done:
-                opt.step()
+            while run.opt is not None and not run.opt.done:
+                run.opt.step()
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        return self._finish(context, s, inputs, opt, wall)
+        return self._finish(context, run, wall)
 
     # ---------------------------------------------------------------- modal, from the UI
     def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
+        if bpy.app.background or context.window is None or self.settings(context).method == "DETECTABILITY":
             return self.execute(context)
         wall = time.perf_counter()
-        prepared = self._prepare(context)
-        if prepared is None:
+        run = self._prepare(context)
+        if run is None:
             return {"CANCELLED"}
-        self._prepared, self._wall = prepared, wall
+        if run.opt is None:                        # nothing to search (stereo baseline)
+            return self._finish(context, run, wall)
+        self._run, self._wall = run, wall
         wm = context.window_manager
         self._timer = wm.event_timer_add(TICK_SECONDS, window=context.window)
         self._workspace = context.workspace
         wm.modal_handler_add(self)
-        Progress.start(prepared[2].name)
+        Progress.start(run.opt.name, run.kind)
         self._show_progress(context)
         return {"RUNNING_MODAL"}
 
@@ -181,9 +311,9 @@ class CAMNET_OT_optimise(_SettingsOperator, Operator):
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        s, inputs, opt = self._prepared
+        run = self._run
         try:
-            opt.step()
+            run.opt.step()
         except InputError as exc:
             self._cleanup(context)
             self.report({"ERROR"}, str(exc))
@@ -191,12 +321,12 @@ class CAMNET_OT_optimise(_SettingsOperator, Operator):
         except BaseException:
             self._cleanup(context)
             raise
-        Progress.update(opt)
-        if not opt.done:
+        Progress.update(run.opt)
+        if not run.opt.done:
             self._show_progress(context)
             return {"RUNNING_MODAL"}
         self._cleanup(context)
-        return self._finish(context, s, inputs, opt, self._wall)
+        return self._finish(context, run, self._wall)
 
     def cancel(self, context):
         """Blender ends the modal run (file loaded, window closed): remove the timer, write nothing."""
@@ -273,6 +403,9 @@ class CAMNET_OT_evaluate(_SettingsOperator, Operator):
     def execute(self, context):
         try:
             s = self.settings(context)
+            if s.method != "ACCURACY":
+                raise InputError(f"Evaluate judges accuracy networks only (method is {s.method.lower()}): switch "
+                                 "Method to Accuracy, or use Optimise")
             inputs = scene_io.evaluate_inputs(context.scene, context.view_layer, s)
             result = scene_io.evaluate(inputs)
             run = scene_io.Run("evaluate", s, inputs.targets, inputs.model, result, user_cameras=inputs.cameras,
@@ -306,7 +439,60 @@ class CAMNET_OT_clear(Operator):
         return {"FINISHED"}
 
 
-classes = (CAMNET_OT_optimise, CAMNET_OT_cancel, CAMNET_OT_evaluate, CAMNET_OT_clear)
+class CAMNET_OT_add_pivot(Operator):
+    """Add a stereo pivot: an empty at the 3D cursor with one zone (radius 0.25 m, 500 px/m inside, 150 beyond)
+    in the pivot collection (a new collection 'Pivots' when none is chosen)"""
+
+    bl_idname = "camnet.add_pivot"
+    bl_label = "Add pivot"
+    bl_options = {"REGISTER", "UNDO"}
+
+    radius: bpy.props.FloatProperty(name="Zone radius", default=0.25, min=0.0, subtype="DISTANCE")
+    inner: bpy.props.FloatProperty(name="Requirement inside (px/m)", default=500.0, min=0.0)
+    outer: bpy.props.FloatProperty(name="Requirement beyond (px/m)", default=150.0, min=0.0)
+
+    def execute(self, context):
+        scene = context.scene
+        props = scene.camnet
+        coll = props.stereo_pivots
+        if coll is None:
+            coll = bpy.data.collections.new("Pivots")
+            scene.collection.children.link(coll)
+            props.stereo_pivots = coll
+        obj = bpy.data.objects.new("Pivot", None)
+        obj.empty_display_type = "PLAIN_AXES"
+        obj.empty_display_size = 0.1
+        obj.location = scene.cursor.location
+        obj[scene_io.RADII_PROPERTY] = [float(self.radius)]
+        obj[scene_io.REQUIREMENTS_PROPERTY] = [float(self.inner), float(self.outer)]
+        coll.objects.link(obj)
+        self.report({"INFO"}, f"camnet: pivot '{obj.name}' added to '{coll.name}'")
+        return {"FINISHED"}
+
+
+class CAMNET_OT_add_frequency(Operator):
+    """Give the detectability objects that have none a frequency custom property (1), to edit in the panel"""
+
+    bl_idname = "camnet.add_frequency"
+    bl_label = "Add frequencies"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        try:
+            objects = scene_io.gather_detectable(context.scene, context.view_layer,
+                                                 properties.settings_from(context.scene))
+        except InputError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        added = [o for o in objects if scene_io.FREQUENCY_PROPERTY not in o.keys()]
+        for obj in added:
+            obj[scene_io.FREQUENCY_PROPERTY] = 1.0
+        self.report({"INFO"}, f"camnet: frequency 1 given to {len(added)} object{'s' if len(added) != 1 else ''}")
+        return {"FINISHED"} if added else {"CANCELLED"}
+
+
+classes = (CAMNET_OT_optimise, CAMNET_OT_cancel, CAMNET_OT_evaluate, CAMNET_OT_clear, CAMNET_OT_add_pivot,
+           CAMNET_OT_add_frequency)
 
 
 def register():

@@ -36,6 +36,18 @@ def _wrapped(layout, text: str, width: int = 40, icon: str = "NONE"):
     return col
 
 
+def _method_poll(*methods):
+    def poll(cls, context):
+        return context.scene is not None and context.scene.camnet.method in methods
+    return classmethod(poll)
+
+
+def _props(layout):
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
 class _CamnetPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
@@ -50,7 +62,9 @@ class VIEW3D_PT_camnet(_CamnetPanel, Panel):
     def draw(self, context):
         layout = self.layout
         scene = context.scene
+        props = scene.camnet
         width = _chars(context)
+        layout.prop(props, "method")
         if not dependencies.scipy_available():
             box = layout.box()
             box.alert = True
@@ -58,16 +72,15 @@ class VIEW3D_PT_camnet(_CamnetPanel, Panel):
                      width, icon="ERROR")
             _wrapped(box, "Evaluate, the ellipsoids and Clear results work without it.", width)
         try:
-            count, meshes, cameras = scene_io.count_targets(scene, context.view_layer, properties.settings_from(scene))
-            layout.label(text=f"{count} targets on {meshes} mesh{'es' if meshes != 1 else ''}", icon="PIVOT_INDIVIDUAL")
-            if cameras:
-                _wrapped(layout, f"{cameras} camera{'s' if cameras != 1 else ''} selected: Evaluate judges "
-                                 f"{'them' if cameras != 1 else 'it'}; Optimise wants only meshes selected", width,
-                         icon="INFO")
+            _status(layout, context, props, width)
         except InputError as exc:
             row = layout.column()
             row.alert = True
             _wrapped(row, str(exc), width, icon="ERROR")
+        except ImportError:
+            if dependencies.scipy_available():
+                raise
+            layout.label(text=f"{props.method.capitalize()} needs scipy", icon="ERROR")
 
         if Progress.running:
             box = layout.box()
@@ -85,12 +98,44 @@ class VIEW3D_PT_camnet(_CamnetPanel, Panel):
             sub = row.row(align=True)
             sub.enabled = dependencies.scipy_available()
             sub.operator("camnet.optimise", icon="OUTLINER_OB_CAMERA")
-            row.operator("camnet.evaluate", icon="VIEWZOOM")
+            ev = row.row(align=True)
+            ev.enabled = props.method == "ACCURACY"
+            ev.operator("camnet.evaluate", icon="VIEWZOOM")
+            if props.method != "ACCURACY":
+                _wrapped(layout, "Evaluate judges accuracy networks only.", width, icon="INFO")
             layout.operator("camnet.clear", icon="TRASH")
-        _draw_result(layout, scene)
+        _draw_result(layout, scene, width)
 
 
-def _draw_result(layout, scene):
+def _status(layout, context, props, width):
+    """One line on what the chosen method will read, or the InputError that Optimise would report."""
+    scene = context.scene
+    settings = properties.settings_from(scene)
+    if props.method == "DETECTABILITY":
+        objects = scene_io.gather_detectable(scene, context.view_layer, settings)
+        markers = []
+        for obj in objects:
+            k = scene_io.count_markers(obj)
+            if not k:
+                raise InputError(f"Detectability: object '{obj.name}' has no markers (child empties or a vertex group "
+                                 f"'{scene_io.MARKER_GROUP}')")
+            markers.append(k)
+        layout.label(text=f"{len(objects)} object{'s' if len(objects) != 1 else ''}, {sum(markers)} markers",
+                     icon="EMPTY_SINGLE_ARROW")
+    elif props.method == "STEREO":
+        info = scene_io.stereo_summary(settings)
+        layout.label(text=f"{info['points']} grid points, {info['pivots']} pivot{'s' if info['pivots'] != 1 else ''}",
+                     icon="PIVOT_INDIVIDUAL")
+    else:
+        count, meshes, cameras = scene_io.count_targets(scene, context.view_layer, settings)
+        layout.label(text=f"{count} targets on {meshes} mesh{'es' if meshes != 1 else ''}", icon="PIVOT_INDIVIDUAL")
+        if cameras:
+            _wrapped(layout, f"{cameras} camera{'s' if cameras != 1 else ''} selected: Evaluate judges "
+                             f"{'them' if cameras != 1 else 'it'}; Optimise wants only meshes selected", width,
+                     icon="INFO")
+
+
+def _draw_result(layout, scene, width=40):
     """The current result's numbers, as short label | value rows (the sidebar is narrow by default)."""
     coll = scene_io.current_result(scene)
     if coll is None:
@@ -98,8 +143,10 @@ def _draw_result(layout, scene):
     d = scene_io.result_numbers(coll)
     if not d:
         return
+    method = d.get("method", "accuracy")
     box = layout.box()
-    box.label(text=f"{coll.name} ({d.get('command', '')})", icon="OUTLINER_COLLECTION")
+    box.label(text=f"{coll.name} ({method if method != 'accuracy' else d.get('command', '')})",
+              icon="OUTLINER_COLLECTION")
     col = box.column(align=True)
 
     def row(label, value, alert=False):
@@ -107,6 +154,13 @@ def _draw_result(layout, scene):
         split.alert = alert
         split.label(text=label)
         split.label(text=value)
+
+    if method == "detectability":
+        _draw_detectability(box, col, row, d, width)
+        return
+    if method == "stereo":
+        _draw_stereo(box, col, row, d, width)
+        return
 
     length = lambda v: scene_io.scene_length(v, scene)  # noqa: E731
     crit = {"max_variance": "max variance", "trace": "trace", "max_eigenvalue": "max eigenvalue"}.get(
@@ -137,6 +191,7 @@ def _draw_result(layout, scene):
 class VIEW3D_PT_camnet_targets(_CamnetPanel, Panel):
     bl_label = "Targets"
     bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
 
     def draw(self, context):
         layout = self.layout
@@ -158,6 +213,7 @@ class VIEW3D_PT_camnet_targets(_CamnetPanel, Panel):
 class VIEW3D_PT_camnet_cameras(_CamnetPanel, Panel):
     bl_label = "Cameras"
     bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
 
     def draw(self, context):
         layout = self.layout
@@ -184,6 +240,7 @@ class VIEW3D_PT_camnet_cameras(_CamnetPanel, Panel):
 class VIEW3D_PT_camnet_sphere(_CamnetPanel, Panel):
     bl_label = "Viewing sphere"
     bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
 
     def draw(self, context):
         layout = self.layout
@@ -202,6 +259,7 @@ class VIEW3D_PT_camnet_sphere(_CamnetPanel, Panel):
 class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
     bl_label = "Model"
     bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
@@ -220,6 +278,7 @@ class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
 class VIEW3D_PT_camnet_optimiser(_CamnetPanel, Panel):
     bl_label = "Optimiser"
     bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY", "STEREO")
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
@@ -236,6 +295,7 @@ class VIEW3D_PT_camnet_optimiser(_CamnetPanel, Panel):
 class VIEW3D_PT_camnet_ellipsoids(_CamnetPanel, Panel):
     bl_label = "Ellipsoids"
     bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
@@ -248,6 +308,201 @@ class VIEW3D_PT_camnet_ellipsoids(_CamnetPanel, Panel):
         row = layout.row()
         row.enabled = not s.exaggeration_auto
         row.prop(s, "exaggeration")
+
+
+def _deg(v) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{v:.2f}°"
+
+
+def _draw_detectability(box, col, row, d, width):
+    if d.get("feasible"):
+        row("N_cm*", f"{d.get('n_cameras')}")
+        row("γ*", _deg(d.get("gamma")))
+        gam = ", ".join(f"{a:.1f}–{b:.1f}°" for a, b in d.get("intervals", []))
+        row("Γ (G ≥ p*)", gam or "–")
+        row("G", f"{d.get('G', math.nan):.4f}")
+        row("J_dt", f"{d.get('J', math.nan):.4f}")
+        row("H", f"{d.get('H', math.nan):.4f}")
+        row("G′, H′", f"{d.get('G_prime', math.nan):.4f}, {d.get('H_prime', math.nan):.4f}")
+    else:
+        b = d.get("best", {})
+        row("N_cm*", "none", alert=True)
+        sub = box.column()
+        sub.alert = True
+        _wrapped(sub, f"No N ≤ {d.get('n_max')} reaches G ≥ {d.get('p_star', 0):g}: the best is G = "
+                      f"{b.get('G', 0):.4f} at γ = {b.get('gamma', 0):.1f}° with {b.get('n_cameras')} cameras "
+                      "(drawn).", width, icon="ERROR")
+    col = box.column(align=True)
+    split = col.split(factor=0.5, align=True)
+    split.label(text="p*, λ, ρ")
+    split.label(text=f"{d.get('p_star', 0):g}, {d.get('lambda', 0):g}, {d.get('radius', 0):g}")
+    split = col.split(factor=0.5, align=True)
+    split.label(text="objects")
+    split.label(text=f"{len(d.get('objects', []))}, {sum(d.get('markers', []))} markers")
+    split = col.split(factor=0.5, align=True)
+    split.label(text="time")
+    split.label(text=f"{d.get('optimiser', {}).get('wall_seconds', d.get('seconds', 0)):.1f} s")
+    _wrapped(box, "Cameras drawn for θ = 0; orientations computed (quasi-static).", width, icon="INFO")
+
+
+def _draw_stereo(box, col, row, d, width):
+    kind = d.get("problem", "")
+    row("problem", kind)
+    row("rigs", f"{d.get('count', 0)}")
+    unit = " m²" if kind != "homogeneous" else ""
+    row("objective", f"{d.get('objective', math.nan):.4g}{unit}")
+    row("resolution, zone", f"{d.get('average_resolution', math.nan):.0f} px/m")
+    if d.get("pivot_resolution"):
+        row("at pivots", ", ".join(f"{v:.0f}" for v in d["pivot_resolution"]) + " px/m")
+    row("3D error (mean)", scene_io.format_length(d.get("average_error_3d", math.nan)))
+    met = d.get("feasible")
+    what = "requirements" if kind != "homogeneous" else "constraints"
+    row(what, "all met" if met else "NOT met", alert=not met)
+    if met:
+        return
+    sub = box.column(align=True)
+    sub.alert = True
+    if d.get("below"):
+        sub.label(text=f"below requirement: {d['below']} of {d.get('points')} points", icon="ERROR")
+    for z in d.get("zones", []):
+        if not z.get("below") and not z.get("unseen"):
+            continue
+        outer = z.get("outer", math.inf)
+        ring = f"< {outer:g} m" if z.get("inner", 0) == 0 else (
+            f"≥ {z['inner']:g} m" if not math.isfinite(outer) else f"{z['inner']:g}–{outer:g} m")
+        _wrapped(sub, f"{z['pivot']} zone {z['zone']} ({ring}, {z['requirement']:g} px/m): {z['below']} of "
+                      f"{z['points']} below, worst {z['worst']:.0f}" + (f", {z['unseen']} unseen" if z.get("unseen") else ""),
+                 width, icon="BLANK1")
+    if d.get("unseen"):
+        sub.label(text=f"not seen by any rig: {d['unseen']} points", icon="ERROR")
+    if d.get("unpaired") or (math.isfinite(d.get("view_360_deg", math.nan)) and d["view_360_deg"] < 0):
+        sub.label(text=f"360° rule: {d.get('unpaired', 0)} unpaired, worst {d.get('view_360_deg', 0):.0f}°",
+                  icon="ERROR")
+    if d.get("slacks", {}).get("room", 0) < 0:
+        sub.label(text="a rig is outside the room", icon="ERROR")
+    _wrapped(box, "Magenta cells of the map are below their requirement.", width, icon="INFO")
+
+
+class VIEW3D_PT_camnet_det_objects(_CamnetPanel, Panel):
+    bl_label = "Objects and markers"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("DETECTABILITY")
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        layout.prop(s, "det_source")
+        if s.det_source == "COLLECTION":
+            layout.prop(s, "det_collection", text="Collection")
+        width = _chars(context)
+        _wrapped(layout, "Markers: empties parented to an object (+Z = outward normal) or its vertex group "
+                         f"'{scene_io.MARKER_GROUP}'. Frequency: custom property {scene_io.FREQUENCY_PROPERTY} "
+                         "(1 when absent).", width)
+        try:
+            objects = scene_io.gather_detectable(context.scene, context.view_layer, properties.settings_from(context.scene))
+        except InputError:
+            return
+        col = layout.column(align=True)
+        col.use_property_split = False
+        for obj in objects:
+            split = col.split(factor=0.55, align=True)
+            split.label(text=f"{obj.name} ({scene_io.count_markers(obj)})", icon="MESH_DATA")
+            if scene_io.FREQUENCY_PROPERTY in obj.keys():
+                split.prop(obj, f'["{scene_io.FREQUENCY_PROPERTY}"]', text="Pn")
+            else:
+                split.label(text="Pn 1 (default)")
+        missing = [o for o in objects if scene_io.FREQUENCY_PROPERTY not in o.keys()]
+        if missing:
+            layout.operator("camnet.add_frequency", icon="ADD")
+
+
+class VIEW3D_PT_camnet_det_search(_CamnetPanel, Panel):
+    bl_label = "Location sphere and search"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("DETECTABILITY")
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        layout.prop(s, "det_radius")
+        col = layout.column(align=True)
+        col.prop(s, "det_gamma_min")
+        col.prop(s, "det_gamma_max")
+        layout.prop(s, "det_sphere_center")
+        layout.prop(s, "det_station")
+        col = layout.column(align=True)
+        col.prop(s, "det_p_star")
+        col.prop(s, "det_n_max")
+        col.prop(s, "det_lambda")
+        layout.label(text="Stable orientations: computed (hull)")
+
+
+class VIEW3D_PT_camnet_stereo_room(_CamnetPanel, Panel):
+    bl_label = "Room and working volume"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("STEREO")
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        layout.prop(s, "stereo_room")
+        col = layout.column(align=True)
+        col.prop(s, "stereo_z_min")
+        col.prop(s, "stereo_z_max")
+        layout.prop(s, "stereo_volume")
+        layout.prop(s, "stereo_dims")
+        layout.prop(s, "stereo_step")
+
+
+class VIEW3D_PT_camnet_stereo_pivots(_CamnetPanel, Panel):
+    bl_label = "Pivots"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("STEREO")
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        layout.prop(s, "stereo_pivots", text="Collection")
+        layout.operator("camnet.add_pivot", icon="ADD")
+        try:
+            pivots = scene_io.gather_pivots(properties.settings_from(context.scene))
+        except InputError:
+            return
+        _wrapped(layout, f"Zones: custom properties {scene_io.RADII_PROPERTY} (m, increasing) and "
+                         f"{scene_io.REQUIREMENTS_PROPERTY} (px/m, decreasing, one more), drawn as rings.",
+                 _chars(context))
+        col = layout.column()
+        col.use_property_split = False
+        for obj in pivots:
+            box = col.box()
+            box.label(text=obj.name, icon="EMPTY_AXIS")
+            for key, label in ((scene_io.RADII_PROPERTY, "radii"), (scene_io.REQUIREMENTS_PROPERTY, "requirements")):
+                if key in obj.keys():
+                    box.prop(obj, f'["{key}"]', text=label)
+                else:
+                    sub = box.row()
+                    sub.alert = True
+                    sub.label(text=f"no {key}", icon="ERROR")
+
+
+class VIEW3D_PT_camnet_stereo_rig(_CamnetPanel, Panel):
+    bl_label = "Rigs"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("STEREO")
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        layout.prop(s, "stereo_problem")
+        layout.prop(s, "count", text="Rigs")
+        col = layout.column(align=True)
+        for name in ("stereo_baseline", "stereo_focal_px", "stereo_resolution_x", "stereo_resolution_y",
+                     "stereo_depth_min", "stereo_depth_max", "stereo_sigma_d"):
+            col.prop(s, name)
+        layout.prop(s, "stereo_refine")
+        row = layout.row()
+        row.enabled = s.stereo_refine
+        row.prop(s, "stereo_refine_evaluations")
 
 
 class CAMNET_addon_preferences(AddonPreferences):
@@ -270,8 +525,9 @@ class CAMNET_addon_preferences(AddonPreferences):
 
 
 classes = (CAMNET_addon_preferences, VIEW3D_PT_camnet, VIEW3D_PT_camnet_targets, VIEW3D_PT_camnet_cameras,
-           VIEW3D_PT_camnet_sphere, VIEW3D_PT_camnet_model, VIEW3D_PT_camnet_optimiser,
-           VIEW3D_PT_camnet_ellipsoids)
+           VIEW3D_PT_camnet_sphere, VIEW3D_PT_camnet_model, VIEW3D_PT_camnet_det_objects,
+           VIEW3D_PT_camnet_det_search, VIEW3D_PT_camnet_stereo_room, VIEW3D_PT_camnet_stereo_pivots,
+           VIEW3D_PT_camnet_stereo_rig, VIEW3D_PT_camnet_optimiser, VIEW3D_PT_camnet_ellipsoids)
 
 
 def register():

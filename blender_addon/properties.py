@@ -1,7 +1,8 @@
 """camnet's settings (one PropertyGroup on the scene) and the bookkeeping of a result (one on collections).
 
 The settings mirror :class:`scene_io.Settings` field for field (its defaults are the defaults here);
-:func:`settings_from` turns them, plus an operator's keyword overrides, into that plain object.
+:func:`settings_from` turns them, plus an operator's keyword overrides, into that plain object (float32
+property values become the decimals they hold: 0.1, not 0.10000000149).
 """
 
 import bpy
@@ -16,6 +17,10 @@ _D = scene_io.Settings()
 
 def _is_camera(self, obj):
     return obj.type == "CAMERA"
+
+
+def _is_mesh(self, obj):
+    return obj.type == "MESH"
 
 
 def _is_not_result(self, coll):
@@ -115,6 +120,83 @@ class CAMNET_PG_settings(PropertyGroup):
                                     description="Largest ellipsoid drawn at 5% of the typical target spacing")
     exaggeration: FloatProperty(name="Exaggeration", default=_D.exaggeration, min=0.0, soft_min=1.0,
                                 description="Display scale of the ellipsoids (they are microns against metres)")
+    # the method
+    method: EnumProperty(
+        name="Method", default=_D.method,
+        items=[("ACCURACY", "Accuracy", "Olague & Mohr's EPOCA: cameras on a viewing sphere that measure targets "
+                                        "most accurately (uncertainty ellipsoids)"),
+               ("DETECTABILITY", "Detectability", "He et al.: the fewest cameras on a circle that see the markers "
+                                                  "of objects resting in any pose, and the best circle"),
+               ("STEREO", "Stereo", "Malik & Bajcsy: stereo rigs in a room that meet resolution requirements "
+                                    "around pivots with the least stereo error")])
+    # detectability
+    det_source: EnumProperty(
+        name="Objects", default=_D.det_source,
+        items=[("SELECTED", "Selected meshes", "The selected mesh objects (their marker empties may be selected too)"),
+               ("COLLECTION", "Collection", "Every mesh object in a collection (and its children)")])
+    det_collection: PointerProperty(name="Object collection", type=bpy.types.Collection, poll=_is_not_result,
+                                    description="The collection whose meshes are the objects")
+    det_p_star: FloatProperty(name="p*", default=_D.det_p_star, min=0.0, max=1.0, precision=3,
+                              description="Threshold on G, the probability that some marker is seen: the fewest "
+                                          "cameras reaching it are placed")
+    det_lambda: FloatProperty(name="λ", default=_D.det_lambda, min=0.0, soft_max=1.0, precision=3,
+                              description="Weight of H' (markers seen by two cameras) in J_dt = G' + λH'")
+    det_n_max: IntProperty(name="n*", default=_D.det_n_max, min=0, soft_min=1, soft_max=16,
+                           description="Most cameras tried")
+    det_radius: FloatProperty(name="Radius ρ", default=_D.det_radius, min=0.0, soft_min=0.01, subtype="DISTANCE",
+                              description="Radius of the location sphere (larger than the objects)")
+    det_gamma_min: FloatProperty(name="γ min (°)", default=_D.det_gamma_min, soft_min=0.0, soft_max=180.0,
+                                 description="Smallest cone angle searched (0 = straight above)")
+    det_gamma_max: FloatProperty(name="γ max (°)", default=_D.det_gamma_max, soft_min=0.0, soft_max=180.0,
+                                 description="Largest cone angle searched (180 = the horizon)")
+    det_sphere_center: EnumProperty(
+        name="Sphere centre", default=_D.det_sphere_center,
+        items=[("mass", "Centre of mass", "At the resting object's centre-of-mass height"),
+               ("bbox", "Half height", "At half the resting object's height")])
+    det_station: PointerProperty(name="Station", type=bpy.types.Object,
+                                 description="An object (an empty) at the support point where the placed cameras "
+                                             "are drawn; none: the world origin")
+    # stereo
+    stereo_problem: EnumProperty(
+        name="Problem", default=_D.stereo_problem,
+        items=[("HETEROGENEOUS", "Heterogeneous", "Least stereo error with every pivot's resolution zones met (eq. 11)"),
+               ("HOMOGENEOUS", "Homogeneous", "No pivots: trade stereo error against resolution (eq. 12)"),
+               ("BASELINE", "Baseline", "Rigs spread along the walls at the top height, aimed at the working volume "
+                                        "(no search)")])
+    stereo_room: PointerProperty(name="Room", type=bpy.types.Object, poll=_is_mesh,
+                                 description="A box mesh: its bounds are the room's walls")
+    stereo_z_min: FloatProperty(name="Height min", default=_D.stereo_z_min, subtype="DISTANCE",
+                                description="Lowest rig centre (within the room box)")
+    stereo_z_max: FloatProperty(name="Height max", default=_D.stereo_z_max, subtype="DISTANCE",
+                                description="Highest rig centre (within the room box)")
+    stereo_volume: PointerProperty(name="Working volume", type=bpy.types.Object, poll=_is_mesh,
+                                   description="A mesh: the convex hull of its vertices is the working volume")
+    stereo_step: FloatProperty(name="Grid step", default=_D.stereo_step, min=0.0, soft_min=0.01, subtype="DISTANCE",
+                               description="Spacing of the grid points in the working volume")
+    stereo_dims: EnumProperty(
+        name="Grid", default=_D.stereo_dims,
+        items=[("2D", "Horizontal slice", "Grid points on the horizontal plane at the volume's middle height "
+                                          "(the paper's model)"),
+               ("3D", "3D grid", "Grid points filling the volume")])
+    stereo_pivots: PointerProperty(name="Pivots", type=bpy.types.Collection, poll=_is_not_result,
+                                   description="The collection of pivot empties (custom properties camnet_radii and "
+                                               "camnet_requirements)")
+    stereo_baseline: FloatProperty(name="Baseline", default=_D.stereo_baseline, subtype="DISTANCE",
+                                   description="Distance between the rig's two cameras (Blender: interocular distance)")
+    stereo_focal_px: FloatProperty(name="Focal length (px)", default=_D.stereo_focal_px, soft_min=1.0)
+    stereo_resolution_x: IntProperty(name="Image width (px)", default=_D.stereo_resolution_x, soft_min=1)
+    stereo_resolution_y: IntProperty(name="Image height (px)", default=_D.stereo_resolution_y, soft_min=1)
+    stereo_depth_min: FloatProperty(name="Depth min", default=_D.stereo_depth_min, subtype="DISTANCE",
+                                    description="Nearest depth the rig measures (cutoff along its axis)")
+    stereo_depth_max: FloatProperty(name="Depth max", default=_D.stereo_depth_max, subtype="DISTANCE",
+                                    description="Farthest depth the rig measures (cutoff along its axis)")
+    stereo_sigma_d: FloatProperty(name="σ disparity (px)", default=_D.stereo_sigma_d, soft_min=0.01,
+                                  description="Disparity noise of each camera, in pixels")
+    stereo_refine: BoolProperty(name="Refine", default=_D.stereo_refine,
+                                description="After the global search, a gradient-based refinement from its best "
+                                            "(the paper's GA then gradient descent)")
+    stereo_refine_evaluations: IntProperty(name="Refine evaluations", default=_D.stereo_refine_evaluations, min=1,
+                                           description="Budget of the refinement, in networks evaluated")
 
 
 class CAMNET_PG_object_ref(PropertyGroup):
@@ -150,7 +232,8 @@ class CAMNET_PG_result(PropertyGroup):
 
 
 # ----------------------------------------------------------------------------------------- settings ↔ operators
-_ID_POINTERS = {"target_collection", "template_camera", "camera_collection", "center_object"}
+_ID_POINTERS = {"target_collection", "template_camera", "camera_collection", "center_object", "det_collection",
+                "det_station", "stereo_room", "stereo_volume", "stereo_pivots"}
 _LIMITS = {"min", "max", "update", "poll", "get", "set", "type"}
 
 
@@ -183,6 +266,8 @@ def settings_from(scene, operator=None) -> scene_io.Settings:
         else:
             value = getattr(props, name)
             values[name] = value.name if name in _ID_POINTERS and value is not None else ("" if value is None else value)
+        if isinstance(values[name], float):
+            values[name] = scene_io.typed_decimal(values[name])   # float32 properties: the decimal typed
     return scene_io.Settings(**values)
 
 

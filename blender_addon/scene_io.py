@@ -90,10 +90,53 @@ class Settings:
     ellipsoid_k: float = 1.0
     exaggeration_auto: bool = True
     exaggeration: float = 1000.0
+    # which method Optimise runs (the panel shows that method's sections)
+    method: str = "ACCURACY"                 # ACCURACY | DETECTABILITY | STEREO
+    # detectability (He et al.): objects with markers, the location sphere, the two-level search
+    det_source: str = "COLLECTION"           # SELECTED | COLLECTION
+    det_collection: str = ""
+    det_p_star: float = 0.95                 # threshold on G
+    det_lambda: float = 0.1                  # weight of H' in J_dt
+    det_n_max: int = 6                       # n*: most cameras tried
+    det_radius: float = 1.0                  # ρ, the location sphere
+    det_gamma_min: float = 0.0
+    det_gamma_max: float = 180.0
+    det_sphere_center: str = "mass"          # mass | bbox
+    det_station: str = ""                    # object marking the support point ("" = the world origin)
+    # stereo (Malik & Bajcsy): room, working volume, pivots; the rig; the problem
+    stereo_problem: str = "HETEROGENEOUS"    # HETEROGENEOUS | HOMOGENEOUS | BASELINE
+    stereo_room: str = ""
+    stereo_z_min: float = 1.0                # placement heights of the rig centres (within the room box)
+    stereo_z_max: float = 2.2
+    stereo_volume: str = ""
+    stereo_step: float = 0.1
+    stereo_dims: str = "2D"                  # 2D (horizontal slice, the paper) | 3D
+    stereo_pivots: str = ""                  # collection of pivot empties ("" = none)
+    stereo_baseline: float = 0.12
+    stereo_focal_px: float = 500.0
+    stereo_resolution_x: int = 640
+    stereo_resolution_y: int = 480
+    stereo_depth_min: float = 0.5
+    stereo_depth_max: float = 4.0
+    stereo_sigma_d: float = 0.5
+    stereo_refine: bool = True
+    stereo_refine_evaluations: int = 3000
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in fields(cls))
+
+
+def typed_decimal(value: float) -> float:
+    """The decimal a float32 property holds: its shortest round-tripping form (0.1, not 0.10000000149).
+
+    ``bpy.props`` floats are single precision, so a typed 0.1 reads back as 0.10000000149011612; grids and
+    thresholds built on it then miss a row or a bound by that much.  A value that is not a float32 (a double
+    from a script or a job) is returned as it is."""
+    single = np.float32(value)
+    if not np.isfinite(single) or float(single) != value:
+        return value
+    return float(str(single))
 
 
 @dataclass
@@ -581,23 +624,51 @@ def numbers(run: Run, ell: core.Ellipsoids, colour_range) -> dict:
     return d
 
 
-def write_result(scene, run: Run):
-    """Write a result into the scene and replace the previous one; returns the new collection.
+def _build_result(scene, command: str, fill, carried=()):
+    """Build a new result collection with ``fill(coll, owned, created)``, then replace the previous result.
 
     The new result is built completely first; only then is the old result removed, so a failure on the way
-    leaves the scene as it was.  Evaluate may judge cameras that belong to the previous result: those are
-    carried over into the new one instead of being removed.
+    leaves the scene as it was.  ``carried`` objects belong to the old result and move into the new one.
     """
     created = _Created()
     old_results = result_collections(scene)
-    carried = [c for c in run.user_cameras if any(_owns(old, c) for old in old_results)]
     coll = None
     try:
         coll = created.add(bpy.data.collections.new(RESULT_NAME))
         scene.collection.children.link(coll)
         owned = coll.camnet_result
         owned.is_result = True
-        owned.command = run.command
+        owned.command = command
+        fill(coll, owned, created)
+    except BaseException:
+        if coll is not None and _alive(coll):
+            for obj in carried:                   # carried cameras belong to the old result: unlink only
+                if obj.name in coll.objects:
+                    coll.objects.unlink(obj)
+        created.remove_all()
+        raise
+    for old in old_results:
+        remove_result(scene, old, keep=carried)
+    coll.name = RESULT_NAME                       # the old one is gone: take the plain name back
+    return coll
+
+
+def _link(coll, owned, obj):
+    coll.objects.link(obj)
+    owned.objects.add().object = obj
+    return obj
+
+
+def write_result(scene, run: Run):
+    """Write an accuracy result into the scene and replace the previous one; returns the new collection.
+
+    Evaluate may judge cameras that belong to the previous result: those are carried over into the new one
+    instead of being removed.
+    """
+    old_results = result_collections(scene)
+    carried = [c for c in run.user_cameras if any(_owns(old, c) for old in old_results)]
+
+    def fill(coll, owned, created):
         result, targets = run.result, run.targets
 
         # cameras (optimise) placed as the optimiser placed them
@@ -609,12 +680,10 @@ def write_result(scene, run: Run):
                 obj.matrix_world = camera_matrix(cam.rotation, cam.center)
                 obj["camnet_alpha"] = float(cam.alpha)
                 obj["camnet_beta"] = float(cam.beta)
-                coll.objects.link(obj)
-                owned.objects.add().object = obj
+                _link(coll, owned, obj)
         carried_data = []
         for obj in carried:
-            coll.objects.link(obj)
-            owned.objects.add().object = obj
+            _link(coll, owned, obj)
             if obj.data is not None and obj.data not in carried_data:
                 carried_data.append(obj.data)
                 owned.camera_data.add().camera = obj.data
@@ -623,11 +692,7 @@ def write_result(scene, run: Run):
         ell = ellipsoid_geometry(targets, result, run.settings)
         sig = result.sigma_max[ell.target_index]
         low, high = (float(sig.min()), float(sig.max())) if len(sig) else (0.0, 0.0)
-        mats = []
-        for b in range(COLOUR_BINS):
-            mat = created.add(_colour_material(f"camnet sigma {b + 1:02d}", colour_ramp((b + 0.5) / COLOUR_BINS)))
-            owned.materials.add().material = mat
-            mats.append(mat)
+        mats = _colour_materials(owned, created)
         sphere = created.add(_unit_sphere("camnet ellipsoid"))
         owned.meshes.add().mesh = sphere
         sphere.materials.append(mats[0])
@@ -662,22 +727,22 @@ def write_result(scene, run: Run):
             obj.location = targets.positions[j].tolist()
             obj["camnet_target"] = int(j + 1)
             obj["camnet_views"] = int(result.views[j])
-            coll.objects.link(obj)
-            obj_refs.add().object = obj
+            _link(coll, owned, obj)
         coll[NUMBERS_KEY] = numbers(run, ell, (low, high))
         owned.k = ell.k
         owned.exaggeration = ell.exaggeration
-    except BaseException:
-        if coll is not None and _alive(coll):
-            for obj in carried:                   # carried cameras belong to the old result: unlink only
-                if obj.name in coll.objects:
-                    coll.objects.unlink(obj)
-        created.remove_all()
-        raise
-    for old in old_results:
-        remove_result(scene, old, keep=carried)
-    coll.name = RESULT_NAME                       # the old one is gone: take the plain name back
-    return coll
+
+    return _build_result(scene, run.command, fill, carried)
+
+
+def _colour_materials(owned, created, prefix: str = "camnet sigma") -> list:
+    """The COLOUR_BINS materials of the colour scale (blue = best ... red = worst), owned by the result."""
+    mats = []
+    for b in range(COLOUR_BINS):
+        mat = created.add(_colour_material(f"{prefix} {b + 1:02d}", colour_ramp((b + 0.5) / COLOUR_BINS)))
+        owned.materials.add().material = mat
+        mats.append(mat)
+    return mats
 
 
 def _owns(coll, obj) -> bool:
@@ -750,3 +815,680 @@ def result_numbers(coll) -> dict:
     """The numbers stored on a result collection (plain Python values)."""
     group = coll.get(NUMBERS_KEY)
     return group.to_dict() if group is not None else {}
+
+
+# =========================================================================================== detectability
+# He, Benhabib, Smith & Safaei-Rad (../shared/docs/detectability-model.md).  Objects are meshes; their markers
+# are the empties parented to them (position, local +Z = outward normal) and/or the vertices of a vertex group
+# named "markers" (vertex normals); each object's frequency Pn is its custom property "camnet_frequency"
+# (1 when absent).  Stable orientations are computed by core (a quasi-static estimate).
+MARKER_GROUP = "markers"
+FREQUENCY_PROPERTY = "camnet_frequency"
+
+
+@dataclass
+class DetectabilityInputs:
+    objects: list                        # the Blender mesh objects
+    detectable: list                     # [core.detectability.DetectableObject]
+    model: object                        # core.detectability.DetectabilityModel
+    station: np.ndarray                  # (3,) world point under the location sphere's centre
+
+
+@dataclass
+class DetectabilityRun:
+    settings: Settings
+    inputs: DetectabilityInputs
+    result: object                       # core.detectability.DetectabilityResult
+    record: dict = field(default_factory=dict)
+
+
+def _world_matrix(obj, what: str) -> np.ndarray:
+    m = np.array(obj.matrix_world, dtype=float)
+    if abs(np.linalg.det(m[:3, :3])) < 1e-30:
+        raise InputError(f"{what}: object '{obj.name}' has a zero scale")
+    return m
+
+
+def world_mesh(obj, what: str = "Detectability") -> tuple[np.ndarray, np.ndarray]:
+    """World-space vertices (V, 3) and triangles (F, 3) of a mesh object (its transform applied, modifiers not).
+
+    A mirroring transform (negative determinant) reverses the winding so that triangles stay outward."""
+    mesh = obj.data
+    n = len(mesh.vertices)
+    if n == 0:
+        raise InputError(f"{what}: mesh '{obj.name}' has no vertices")
+    co = np.empty(3 * n)
+    mesh.vertices.foreach_get("co", co)
+    m = _world_matrix(obj, what)
+    verts = co.reshape(n, 3) @ m[:3, :3].T + m[:3, 3]
+    mesh.calc_loop_triangles()
+    k = len(mesh.loop_triangles)
+    if k == 0:
+        raise InputError(f"{what}: mesh '{obj.name}' has no faces")
+    tris = np.empty(3 * k, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    tris = tris.reshape(k, 3)
+    if np.linalg.det(m[:3, :3]) < 0:
+        tris = tris[:, ::-1].copy()
+    return verts, tris
+
+
+def _group_vertices(obj, name: str) -> np.ndarray | None:
+    """Indices of the vertices (weight > 0) of the vertex group ``name``, or None when there is no such group."""
+    group = obj.vertex_groups.get(name)
+    if group is None:
+        return None
+    gi = group.index
+    return np.array([v.index for v in obj.data.vertices
+                     if any(g.group == gi and g.weight > 0.0 for g in v.groups)], dtype=np.int64)
+
+
+def marker_empties(obj) -> list:
+    """The empties parented directly to ``obj`` (each one marker), by name."""
+    return sorted((c for c in obj.children if c.type == "EMPTY"), key=lambda c: c.name)
+
+
+def markers_of(obj, marker_group: str = MARKER_GROUP) -> tuple[np.ndarray, np.ndarray]:
+    """World positions and unit outward normals (K, 3) of an object's markers: its child empties (local +Z is
+    the normal) first, then the vertices of its vertex group ``marker_group`` (vertex normals)."""
+    positions, normals = [], []
+    for e in marker_empties(obj):
+        m = np.array(e.matrix_world, dtype=float)
+        z = m[:3, 2]
+        if np.linalg.norm(z) <= 1e-12:
+            raise InputError(f"Detectability: marker empty '{e.name}' of '{obj.name}' has a zero scale, so no +Z normal")
+        positions.append(m[:3, 3])
+        normals.append(z / np.linalg.norm(z))
+    idx = _group_vertices(obj, marker_group) if obj.type == "MESH" else None
+    if idx is not None and len(idx):
+        n = len(obj.data.vertices)
+        co, nn = np.empty(3 * n), np.empty(3 * n)
+        obj.data.vertices.foreach_get("co", co)
+        obj.data.vertices.foreach_get("normal", nn)
+        m = _world_matrix(obj, "Detectability")
+        p = co.reshape(n, 3)[idx] @ m[:3, :3].T + m[:3, 3]
+        q = nn.reshape(n, 3)[idx] @ np.linalg.inv(m[:3, :3])
+        length = np.linalg.norm(q, axis=1)
+        if (length <= 1e-12).any():
+            raise InputError(f"Detectability: marker vertex {int(idx[np.argmax(length <= 1e-12)])} of '{obj.name}' "
+                             "has no normal (a loose vertex)")
+        positions.extend(p)
+        normals.extend(q / length[:, None])
+    return np.array(positions, dtype=float).reshape(-1, 3), np.array(normals, dtype=float).reshape(-1, 3)
+
+
+def count_markers(obj, marker_group: str = MARKER_GROUP) -> int:
+    """How many markers :func:`markers_of` would read (for the panel; nothing is built)."""
+    idx = _group_vertices(obj, marker_group) if obj.type == "MESH" else None
+    return len(marker_empties(obj)) + (0 if idx is None else len(idx))
+
+
+def frequency_of(obj, frequency_property: str = FREQUENCY_PROPERTY) -> float:
+    """The object's occurrence frequency Pn (its custom property, 1 when absent)."""
+    value = obj.get(frequency_property, 1.0)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"Detectability: object '{obj.name}': custom property {frequency_property} must be a finite "
+                         f"number, got {value!r}")
+    if value < 0:
+        raise InputError(f"Detectability: object '{obj.name}': frequency ({frequency_property}) must be ≥ 0, "
+                         f"got {value:g}")
+    return float(value)
+
+
+def detectable_objects(objects, marker_group: str = MARKER_GROUP,
+                       frequency_property: str = FREQUENCY_PROPERTY) -> list:
+    """Blender mesh objects → ``[core.detectability.DetectableObject]`` (batch mode in Blender reuses this).
+
+    Each mesh is read in world space (object transform applied, modifiers not): the frame in which the
+    object rests on the plane z = 0 as the spec expects (stable orientations are computed from its hull, so
+    only the shape matters).  Markers: :func:`markers_of`; frequency: :func:`frequency_of`.  Raises
+    InputError naming the object for a mesh without markers, an open mesh (no centre of mass), a bad
+    frequency, ...
+    """
+    from .core import detectability as det
+
+    objects = list(objects)
+    if not objects:
+        raise InputError("Detectability: no objects; choose the meshes that carry markers")
+    out = []
+    for obj in objects:
+        if obj.type != "MESH":
+            raise InputError(f"Detectability: object '{obj.name}' is a {obj.type.lower()}, not a mesh")
+        verts, tris = world_mesh(obj)
+        positions, normals = markers_of(obj, marker_group)
+        if not len(positions):
+            raise InputError(f"Detectability: object '{obj.name}' has no markers: parent empties to it (their +Z is "
+                             f"the marker's outward normal) or give it a vertex group '{marker_group}'")
+        freq = frequency_of(obj, frequency_property)
+        try:
+            out.append(det.DetectableObject.from_arrays(obj.name, verts, tris, positions, normals, frequency=freq))
+        except InputError as exc:
+            raise InputError(f"Detectability: {exc}") from None
+    return out
+
+
+def gather_detectable(scene, view_layer, settings: Settings) -> list:
+    """The detectability objects the settings choose: the selected meshes (marker empties parented to a mesh
+    may be selected too) or a collection's meshes; camnet's own result objects are left out."""
+    own = result_objects(scene)
+    if settings.det_source == "COLLECTION":
+        coll = _collection(settings.det_collection, "Detectability objects")
+        meshes = [o for o in coll.all_objects if o.type == "MESH" and o not in own]
+        if not meshes:
+            raise InputError(f"Detectability objects: collection '{coll.name}' holds no mesh object")
+    elif settings.det_source == "SELECTED":
+        meshes = []
+        for obj in selected_objects(view_layer):
+            if obj in own:
+                continue
+            if obj.type == "MESH":
+                meshes.append(obj)
+            elif not (obj.type == "EMPTY" and obj.parent is not None and obj.parent.type == "MESH"):
+                raise InputError(f"Detectability objects: selected object '{obj.name}' is a {obj.type.lower()}, not a "
+                                 "mesh; deselect it, or take the objects from a collection")
+        if not meshes:
+            raise InputError("Detectability objects: no mesh selected; select the objects (or take them from a "
+                             "collection)")
+    else:
+        raise InputError(f"Detectability objects: det_source must be SELECTED or COLLECTION, got {settings.det_source!r}")
+    return sorted(meshes, key=lambda o: o.name)
+
+
+def _station(settings: Settings) -> np.ndarray:
+    if not settings.det_station:
+        return np.zeros(3)
+    obj = bpy.data.objects.get(settings.det_station)
+    if obj is None:
+        raise InputError(f"Detectability: there is no object named '{settings.det_station}' for the station")
+    return np.array(obj.matrix_world.translation, dtype=float)
+
+
+def detectability_inputs(scene, view_layer, settings: Settings) -> DetectabilityInputs:
+    """Read and validate the objects and build the model (raises InputError); the scene is not changed."""
+    from .core import detectability as det
+
+    view_layer.update()
+    objects = gather_detectable(scene, view_layer, settings)
+    detectable = detectable_objects(objects)
+    freq = [d.frequency for d in detectable]
+    if not sum(freq) > 0:
+        listed = ", ".join(f"{o.name} {f:g}" for o, f in zip(objects, freq))
+        raise InputError(f"Detectability: the objects' frequencies ({FREQUENCY_PROPERTY}) must sum to a positive "
+                         f"number, got {listed}")
+    station = _station(settings)
+    try:
+        model = det.DetectabilityModel(detectable, settings.det_radius, sphere_center=settings.det_sphere_center)
+    except InputError as exc:
+        raise InputError(f"Detectability: {exc}") from None
+    return DetectabilityInputs(objects, detectable, model, station)
+
+
+def detectability_search(inputs: DetectabilityInputs, settings: Settings):
+    """The two-level search (core.detectability.search) with the panel's p*, n*, λ and γ range."""
+    from .core import detectability as det
+
+    try:
+        return det.search(inputs.model, settings.det_p_star, settings.det_n_max, lam=settings.det_lambda,
+                          gamma_range=(settings.det_gamma_min, settings.det_gamma_max))
+    except InputError as exc:
+        raise InputError(f"Detectability: {exc}") from None
+
+
+def detectability_layout(inputs: DetectabilityInputs, result) -> dict:
+    """Where the result is drawn: the circle's camera count and γ (N_cm* and γ*, or the best reached when no
+    count is feasible), the location sphere's centre (the station raised to the poses' mean centre height,
+    weighted by Pn·P(A_J): each pose's own sphere is centred at its own height), the cameras for θ = 0."""
+    from .core.camera import look_at_rotation
+
+    model = inputs.model
+    n = result.n_cameras if result.feasible else result.best_n_cameras
+    gamma = result.gamma if result.feasible else result.best_gamma
+    w = np.array([p.weight for p in model.poses])
+    z = np.array([p.center[2] for p in model.poses])
+    height = float((w * z).sum() / w.sum()) if w.sum() > 0 else float(z.mean())
+    center = inputs.station + np.array([0.0, 0.0, height])
+    positions = center + model.camera_offsets(gamma, n)
+    return {"n_cameras": int(n), "gamma": float(gamma), "center": center, "height": height,
+            "positions": positions, "rotations": look_at_rotation(positions, center)}
+
+
+def _circle_mesh(name: str, center, radius: float, height: float, segments: int = 128):
+    phi = 2.0 * np.pi * np.arange(segments) / segments
+    verts = np.c_[center[0] + radius * np.cos(phi), center[1] + radius * np.sin(phi), np.full(segments, center[2] + height)]
+    edges = [(i, (i + 1) % segments) for i in range(segments)]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts.tolist(), edges, [])
+    mesh.update()
+    return mesh
+
+
+def _plain_camera_data(created, name: str, size: float):
+    data = created.add(bpy.data.cameras.new(name))
+    data.display_size = size
+    return data
+
+
+def write_detectability_result(scene, run: DetectabilityRun):
+    """The N_cm* cameras on C_γ* (θ = 0, aimed at the sphere's centre), the circle, the sphere's centre and the
+    numbers; replaces the previous result.  Nothing is written for a run that raised."""
+    res, inputs = run.result, run.inputs
+    lay = detectability_layout(inputs, res)
+    rho = inputs.model.radius
+
+    def fill(coll, owned, created):
+        data = _plain_camera_data(created, "camnet camera", 0.08 * rho)
+        data.clip_end = max(data.clip_end, 4.0 * rho)
+        owned.camera_data.add().camera = data
+        names = []
+        for i in range(lay["n_cameras"]):
+            obj = created.add(bpy.data.objects.new(f"camnet camera {i + 1}", data))
+            obj.matrix_world = camera_matrix(lay["rotations"][i], lay["positions"][i])
+            obj["camnet_gamma"] = lay["gamma"]
+            obj["camnet_azimuth"] = 360.0 * i / lay["n_cameras"]
+            _link(coll, owned, obj)
+            names.append(obj.name)
+        half = math.radians(lay["gamma"]) / 2.0
+        mesh = created.add(_circle_mesh("camnet circle", lay["center"], rho * math.sin(half), rho * math.cos(half)))
+        owned.meshes.add().mesh = mesh
+        circle = created.add(bpy.data.objects.new("camnet circle", mesh))
+        circle.show_in_front = True
+        _link(coll, owned, circle)
+        centre = created.add(bpy.data.objects.new("camnet sphere centre", None))
+        centre.empty_display_type = "SPHERE"
+        centre.empty_display_size = 0.03 * rho
+        centre.location = lay["center"].tolist()
+        _link(coll, owned, centre)
+        coll[NUMBERS_KEY] = detectability_numbers(run, lay, names)
+
+    return _build_result(scene, "optimise", fill)
+
+
+def detectability_numbers(run: DetectabilityRun, lay: dict, camera_names) -> dict:
+    res, inputs = run.result, run.inputs
+    d = res.to_dict()
+    curves = d.pop("curves")
+    d.pop("camera_positions")
+    opt = lambda v: float("nan") if v is None else float(v)  # noqa: E731  (ID properties hold no None)
+    out = {"version": core.__version__, "command": "optimise", "method": "detectability",
+           "feasible": bool(res.feasible), "message": res.message,
+           "n_cameras": int(res.n_cameras or 0), "gamma": opt(res.gamma),
+           "G": opt(res.G), "H": opt(res.H), "G_prime": opt(res.G_prime), "H_prime": opt(res.H_prime),
+           "J": opt(res.J), "p_star": float(res.p_star), "n_max": int(res.n_max), "lambda": float(res.lam),
+           "radius": float(res.radius), "gamma_range": [float(g) for g in res.gamma_range], "step": float(res.step),
+           "intervals": [[float(a), float(b)] for a, b in res.intervals],
+           "best": {"G": float(res.best_G), "gamma": float(res.best_gamma), "n_cameras": int(res.best_n_cameras)},
+           "notes": list(res.notes), "seconds": float(res.seconds), "evaluations": int(res.evaluations),
+           "objects": [o.name for o in inputs.objects],
+           "frequencies": [float(f) for f in inputs.model.frequencies],
+           "markers": [len(o.marker_positions) for o in inputs.detectable],
+           "orientations": [len(o.orientations.probabilities) for o in inputs.detectable],
+           "sphere_center": inputs.model.sphere_center, "station": inputs.station.tolist(),
+           "drawn": {"n_cameras": lay["n_cameras"], "gamma": lay["gamma"], "center": lay["center"].tolist(),
+                     "height": lay["height"]},
+           "cameras": list(camera_names),
+           "curves": {n: {k: c[k] for k in ("gamma", "G", "J")} for n, c in curves.items()},
+           "optimiser": dict(run.record)}
+    return out
+
+
+# =========================================================================================== stereo
+# Malik & Bajcsy (../shared/docs/stereo-model.md).  The room is a box mesh (its world bounds; the rig centres'
+# heights are the settings' placement heights, within the box), the working volume a mesh (the convex hull of
+# its world vertices), pivots the empties of a collection with custom properties "camnet_radii" (m, increasing)
+# and "camnet_requirements" (px/m, decreasing, one more than radii).  A rig is placed as one Blender camera with
+# stereo settings: interocular distance = baseline, parallel convergence, pivot at the centre.
+RADII_PROPERTY = "camnet_radii"
+REQUIREMENTS_PROPERTY = "camnet_requirements"
+STEREO_DEFAULT_EVALUATIONS = 12000          # batch's default budget for stereo (batch/stereo_jobs.py)
+BELOW_COLOUR = (0.80, 0.00, 0.80)           # grid cells below their requirement (magenta)
+
+
+@dataclass
+class StereoInputs:
+    room_object: object
+    volume_object: object
+    pivot_objects: list
+    scene: object                        # core.stereo.StereoScene
+    rig: object                          # core.stereo.StereoRig
+    problem: object                      # core.stereo.StereoProblem
+
+
+@dataclass
+class StereoRun:
+    settings: Settings
+    inputs: StereoInputs
+    x: np.ndarray
+    result: object                       # core.stereo.StereoResult
+    record: dict = field(default_factory=dict)
+
+
+def _object_named(name: str, what: str):
+    if not name:
+        raise InputError(f"{what}: choose an object")
+    obj = bpy.data.objects.get(name)
+    if obj is None:
+        raise InputError(f"{what}: there is no object named '{name}'")
+    return obj
+
+
+def world_vertices(obj, what: str) -> np.ndarray:
+    if obj.type != "MESH":
+        raise InputError(f"{what}: '{obj.name}' is a {obj.type.lower()}, not a mesh")
+    n = len(obj.data.vertices)
+    if n == 0:
+        raise InputError(f"{what}: mesh '{obj.name}' has no vertices")
+    co = np.empty(3 * n)
+    obj.data.vertices.foreach_get("co", co)
+    m = np.array(obj.matrix_world, dtype=float)
+    return co.reshape(n, 3) @ m[:3, :3].T + m[:3, 3]
+
+
+def stereo_room(room_obj, settings: Settings):
+    """core.stereo.Room: the box mesh's world bounds in x and y, the placement heights in z (which must lie
+    within the box)."""
+    from .core import stereo as st
+
+    v = world_vertices(room_obj, "Stereo room")
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    size = hi - lo
+    if not (size > 1e-9 * max(1.0, float(np.abs(v).max()))).all():
+        raise InputError(f"Stereo room: '{room_obj.name}' is {size[0]:.4g} x {size[1]:.4g} x {size[2]:.4g}: the room "
+                         "cannot hold a camera (it needs a box with length, width and height)")
+    z0, z1 = float(settings.stereo_z_min), float(settings.stereo_z_max)
+    if not (math.isfinite(z0) and math.isfinite(z1)) or z0 > z1:
+        raise InputError(f"Stereo room: placement heights {z0:g}…{z1:g} are empty (min above max): the room cannot "
+                         "hold a camera")
+    tol = 1e-6 * max(1.0, float(np.abs(v).max()))
+    if z0 < lo[2] - tol or z1 > hi[2] + tol:
+        raise InputError(f"Stereo room: placement heights {z0:g}…{z1:g} reach outside room '{room_obj.name}' "
+                         f"(z {lo[2]:g}…{hi[2]:g})")
+    try:
+        return st.Room(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), z0, z1)
+    except InputError as exc:
+        raise InputError(f"Stereo room: {exc}") from None
+
+
+def stereo_volume(volume_obj, settings: Settings):
+    """core.stereo.WorkingVolume: the convex hull of the mesh's world vertices, gridded at the step (a slice at
+    the vertices' middle height for 2D)."""
+    from .core import stereo as st
+
+    v = world_vertices(volume_obj, "Stereo working volume")
+    if settings.stereo_dims not in ("2D", "3D"):
+        raise InputError(f"Stereo working volume: stereo_dims must be 2D or 3D, got {settings.stereo_dims!r}")
+    try:
+        return st.WorkingVolume(v, float(settings.stereo_step), dims=2 if settings.stereo_dims == "2D" else 3)
+    except InputError as exc:
+        raise InputError(f"Stereo working volume '{volume_obj.name}': {exc}") from None
+
+
+def _float_list(obj, key: str, what: str) -> list:
+    value = obj.get(key)
+    if value is None:
+        raise InputError(f"{what} '{obj.name}' has no custom property {key}")
+    try:
+        items = [value] if isinstance(value, (int, float)) else list(value)
+        out = [float(v) for v in items]
+    except (TypeError, ValueError):
+        raise InputError(f"{what} '{obj.name}': custom property {key} must be numbers, got {value!r}") from None
+    if isinstance(value, bool) or not all(math.isfinite(v) for v in out):
+        raise InputError(f"{what} '{obj.name}': custom property {key} must be finite numbers, got {out!r}")
+    return out
+
+
+def pivot_zones(obj) -> tuple[list, list]:
+    """(radii, requirements) of a pivot empty, from its custom properties."""
+    return (_float_list(obj, RADII_PROPERTY, "Stereo pivot"), _float_list(obj, REQUIREMENTS_PROPERTY, "Stereo pivot"))
+
+
+def gather_pivots(settings: Settings) -> list:
+    """The pivot empties of the settings' collection (none when no collection is chosen)."""
+    if not settings.stereo_pivots:
+        return []
+    coll = _collection(settings.stereo_pivots, "Stereo pivots")
+    objs = sorted(coll.all_objects, key=lambda o: o.name)
+    wrong = [o.name for o in objs if o.type != "EMPTY"]
+    if wrong:
+        raise InputError(f"Stereo pivots: collection '{coll.name}' may hold only empties; "
+                         f"{', '.join(repr(w) for w in wrong)} {'is' if len(wrong) == 1 else 'are'} not")
+    return objs
+
+
+def stereo_pivots(pivot_objects, room=None) -> list:
+    """[core.stereo.Pivot] of pivot empties (world position; zones from their custom properties)."""
+    from .core import stereo as st
+
+    out = []
+    for obj in pivot_objects:
+        p = np.array(obj.matrix_world.translation, dtype=float)
+        if room is not None and not (room.x_min <= p[0] <= room.x_max and room.y_min <= p[1] <= room.y_max):
+            raise InputError(f"Stereo pivot '{obj.name}' at ({p[0]:g}, {p[1]:g}) is outside the room (x {room.x_min:g}…"
+                             f"{room.x_max:g}, y {room.y_min:g}…{room.y_max:g})")
+        radii, req = pivot_zones(obj)
+        try:
+            out.append(st.Pivot(tuple(p.tolist()), tuple(radii), tuple(req)))
+        except InputError as exc:
+            raise InputError(f"Stereo pivot '{obj.name}': {exc}") from None
+    return out
+
+
+def stereo_scene(room_obj, volume_obj, pivot_objects, settings: Settings):
+    """Blender objects → core.stereo.StereoScene (room, working volume, pivots; batch mode in Blender reuses
+    this).  Raises InputError naming the object at fault."""
+    from .core import stereo as st
+
+    room = stereo_room(room_obj, settings)
+    volume = stereo_volume(volume_obj, settings)
+    pivots = stereo_pivots(pivot_objects, room)
+    try:
+        return st.StereoScene(room, volume, pivots)
+    except InputError as exc:
+        raise InputError(f"Stereo: {exc}") from None
+
+
+_VOLUME_CACHE: dict = {}
+
+
+def stereo_summary(settings: Settings) -> dict:
+    """What the panel shows before a run: grid points and pivots; raises InputError as Optimise would for the
+    room, volume and pivots.  The working volume's grid is cached on the mesh's world vertices, step and dims
+    (panels redraw often)."""
+    room_obj = _object_named(settings.stereo_room, "Stereo room")
+    volume_obj = _object_named(settings.stereo_volume, "Stereo working volume")
+    room = stereo_room(room_obj, settings)
+    v = world_vertices(volume_obj, "Stereo working volume")
+    key = (v.tobytes(), float(settings.stereo_step), settings.stereo_dims)
+    if key not in _VOLUME_CACHE:
+        _VOLUME_CACHE.clear()
+        _VOLUME_CACHE[key] = len(stereo_volume(volume_obj, settings).points)
+    pivots = stereo_pivots(gather_pivots(settings), room)
+    return {"points": _VOLUME_CACHE[key], "pivots": len(pivots)}
+
+
+def stereo_rig(settings: Settings):
+    from .core import stereo as st
+
+    try:
+        return st.StereoRig(baseline=float(settings.stereo_baseline), focal_px=float(settings.stereo_focal_px),
+                            resolution=(settings.stereo_resolution_x, settings.stereo_resolution_y),
+                            depth_min=float(settings.stereo_depth_min), depth_max=float(settings.stereo_depth_max),
+                            sigma_disparity=float(settings.stereo_sigma_d))
+    except InputError as exc:
+        raise InputError(f"Stereo rig: {exc}") from None
+
+
+STEREO_PROBLEMS = ("HETEROGENEOUS", "HOMOGENEOUS", "BASELINE")
+
+
+def stereo_problem(stereo, rig, settings: Settings):
+    """The core problem for the settings (baseline uses the heterogeneous problem to judge its placement)."""
+    from .core import stereo as st
+
+    if settings.stereo_problem not in STEREO_PROBLEMS:
+        raise InputError(f"Stereo: stereo_problem must be one of {', '.join(STEREO_PROBLEMS)}, got "
+                         f"{settings.stereo_problem!r}")
+    cls = st.HomogeneousProblem if settings.stereo_problem == "HOMOGENEOUS" else st.HeterogeneousProblem
+    try:
+        return cls(stereo, rig, settings.count)
+    except InputError as exc:
+        raise InputError(f"Stereo: {exc}") from None
+
+
+def stereo_inputs(scene, view_layer, settings: Settings) -> StereoInputs:
+    """Read and validate the room, volume, pivots and rig; build the problem (raises InputError)."""
+    view_layer.update()
+    room_obj = _object_named(settings.stereo_room, "Stereo room")
+    volume_obj = _object_named(settings.stereo_volume, "Stereo working volume")
+    pivots = gather_pivots(settings)
+    stereo = stereo_scene(room_obj, volume_obj, pivots, settings)
+    rig = stereo_rig(settings)
+    problem = stereo_problem(stereo, rig, settings)
+    return StereoInputs(room_obj, volume_obj, pivots, stereo, rig, problem)
+
+
+def requirement_report(problem, result, pivot_names) -> dict:
+    """Whether every requirement is met and, where not, which pivot zones fall short (for the panel).
+
+    Each grid point's requirement comes from the pivot zone that sets it (the largest over pivots).  Returns
+    ``met``, ``points``, ``below`` (points under their requirement), ``unseen`` (points no rig sees),
+    ``unpaired`` ((point, rig) pairs with no partner within 90°), ``view_360_deg`` (smallest slack of eq. 10
+    over paired pairs, < 0 violated) and ``zones``: one entry per pivot zone with ``pivot``, ``zone``
+    (1-based), ``inner``/``outer`` radius, ``requirement``, ``points``, ``below``, ``worst`` (lowest resolution
+    there, px/m)."""
+    pivots = problem.scene.pivots
+    res, req = result.resolution, result.requirement
+    seen = result.seen_by > 0
+    below = seen & (res < req) if problem.uses_requirements else np.zeros(len(res), bool)
+    zones = []
+    if pivots and problem.uses_requirements:
+        per = np.stack([p.requirement(result.points) for p in pivots])          # (K, G)
+        owner = np.argmax(per, axis=0)
+        for k, pv in enumerate(pivots):
+            zone = pv.zone(result.points)
+            for z, r in enumerate(pv.requirements):
+                mask = (owner == k) & (zone == z) & (per[k] > 0)
+                if not mask.any():
+                    continue
+                zones.append({"pivot": pivot_names[k], "zone": z + 1,
+                              "inner": float(pv.radii[z - 1]) if z > 0 else 0.0,
+                              "outer": float(pv.radii[z]) if z < len(pv.radii) else float("inf"),
+                              "requirement": float(r), "points": int(mask.sum()), "below": int((below & mask).sum()),
+                              "unseen": int((~seen & mask).sum()), "worst": float(res[mask].min())})
+    unpaired = int(result.slacks.get("view_360_unpaired", 0))
+    v360 = result.slacks.get("view_360_deg", float("nan"))
+    unseen = int((~seen).sum()) if problem.require_coverage else 0
+    met = bool(result.feasible)
+    return {"met": met, "points": int(len(res)), "below": int(below.sum()), "unseen": unseen, "unpaired": unpaired,
+            "view_360_deg": float(v360), "zones": zones}
+
+
+def _resolution_map(name: str, points: np.ndarray, step: float, bins: np.ndarray):
+    """One square face (side = the grid step) per grid point, horizontal at the point's height; face k uses
+    material slot bins[k]."""
+    n = len(points)
+    h = 0.5 * step
+    offsets = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+    verts = (points[:, None, :] + offsets[None]).reshape(-1, 3)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(4 * n)
+    mesh.vertices.foreach_set("co", verts.ravel())
+    mesh.loops.add(4 * n)
+    mesh.loops.foreach_set("vertex_index", np.arange(4 * n, dtype=np.int32))
+    mesh.polygons.add(n)
+    mesh.polygons.foreach_set("loop_start", np.arange(0, 4 * n, 4, dtype=np.int32))
+    if bpy.app.version < (4, 0, 0):
+        mesh.polygons.foreach_set("loop_total", np.full(n, 4, dtype=np.int32))
+    mesh.polygons.foreach_set("material_index", np.asarray(bins, dtype=np.int32))
+    mesh.update()
+    mesh.validate()
+    return mesh
+
+
+def rig_camera_lens(rig, sensor_width: float = 36.0) -> float:
+    """The Blender lens (mm, HORIZONTAL fit on ``sensor_width``) of a rig's focal length in pixels."""
+    return rig.focal_px * sensor_width / rig.resolution[0]
+
+
+def write_stereo_result(scene, run: StereoRun):
+    """The rigs as Blender cameras with stereo settings, the resolution map on the grid (colour = best rig's
+    resolution, blue highest; magenta = below its requirement) and the numbers; replaces the previous result."""
+    res, inputs = run.result, run.inputs
+    problem, rig = inputs.problem, inputs.rig
+    names = [o.name for o in inputs.pivot_objects]
+    report = requirement_report(problem, res, names)
+
+    def fill(coll, owned, created):
+        data = created.add(bpy.data.cameras.new("camnet rig"))
+        data.sensor_fit, data.sensor_width = "HORIZONTAL", 36.0
+        data.sensor_height = 36.0 * rig.resolution[1] / rig.resolution[0]
+        data.lens = rig_camera_lens(rig)
+        data.clip_start, data.clip_end = rig.depth_min, rig.depth_max
+        data.show_limits = True
+        data.display_size = 0.25
+        data.stereo.interocular_distance = rig.baseline
+        data.stereo.convergence_mode = "PARALLEL"
+        data.stereo.pivot = "CENTER"
+        data["camnet_focal_px"] = rig.focal_px
+        data["camnet_resolution"] = list(rig.resolution)
+        owned.camera_data.add().camera = data
+        cam_names = []
+        for i, pose in enumerate(res.rigs):
+            obj = created.add(bpy.data.objects.new(f"camnet rig {i + 1}", data))
+            obj.matrix_world = camera_matrix(pose.rotation, pose.centre)
+            obj["camnet_yaw"] = float(pose.yaw)
+            obj["camnet_pitch"] = float(pose.pitch)
+            obj["camnet_baseline"] = float(rig.baseline)
+            _link(coll, owned, obj)
+            cam_names.append(obj.name)
+        # the resolution map: colour bins over the seen points' range, below-requirement cells magenta
+        r = res.resolution
+        seen = res.seen_by > 0
+        low, high = (float(r[seen].min()), float(r[seen].max())) if seen.any() else (0.0, 0.0)
+        bins = COLOUR_BINS - 1 - colour_bins(r, low, high)          # blue = highest resolution
+        bins = np.where(seen, bins, COLOUR_BINS - 1)                 # unseen: the red end
+        below = seen & (r < res.requirement) if problem.uses_requirements else np.zeros(len(r), bool)
+        bins = np.where(below, COLOUR_BINS, bins)
+        mats = _colour_materials(owned, created, prefix="camnet resolution")
+        under = created.add(_colour_material("camnet below requirement", BELOW_COLOUR))
+        owned.materials.add().material = under
+        mesh = created.add(_resolution_map("camnet resolution map", res.points, problem.scene.volume.step, bins))
+        owned.meshes.add().mesh = mesh
+        for mat in (*mats, under):
+            mesh.materials.append(mat)
+        grid = created.add(bpy.data.objects.new("camnet resolution map", mesh))
+        _link(coll, owned, grid)
+        coll[NUMBERS_KEY] = stereo_numbers(run, report, cam_names, (low, high))
+
+    return _build_result(scene, "optimise", fill)
+
+
+def stereo_numbers(run: StereoRun, report: dict, camera_names, colour_range) -> dict:
+    res, inputs = run.result, run.inputs
+    sc, rig = inputs.scene, inputs.rig
+    finite = lambda v: float(v) if v is not None and math.isfinite(v) else float("nan")  # noqa: E731
+    zones = [{k: (float(v) if isinstance(v, float) else v) for k, v in z.items()} for z in report["zones"]]
+    return {"version": core.__version__, "command": "optimise", "method": "stereo",
+            "problem": run.settings.stereo_problem.lower(), "count": len(res.rigs),
+            "objective": finite(res.objective), "error_sum": finite(res.error_sum),
+            "resolution_sum": finite(res.resolution_sum), "feasible": bool(res.feasible),
+            "violations": int(res.violations), "penalty": finite(res.penalty),
+            "slacks": {k: (finite(v) if isinstance(v, float) else int(v)) for k, v in res.slacks.items()},
+            "average_resolution": finite(res.average_resolution),
+            "pivot_resolution": [finite(v) for v in res.pivot_resolution],
+            "average_pivot_resolution": finite(res.average_pivot_resolution),
+            "average_error_3d": finite(res.average_error_3d),
+            "requirements_met": bool(report["met"]), "points": report["points"], "below": report["below"],
+            "unseen": report["unseen"], "unpaired": report["unpaired"], "view_360_deg": finite(report["view_360_deg"]),
+            "zones": zones,
+            "rigs": [{"name": n, "centre": [float(c) for c in p.centre], "yaw": float(p.yaw), "pitch": float(p.pitch)}
+                     for n, p in zip(camera_names, res.rigs)],
+            "x": [float(v) for v in np.asarray(run.x).ravel()],
+            "rig": rig.to_json(),
+            "room": {"object": inputs.room_object.name, "bounds": sc.room.bounds.tolist()},
+            "volume": {"object": inputs.volume_object.name, "dims": sc.volume.dims, "step": float(sc.volume.step),
+                       "height": finite(sc.volume.height) if sc.volume.height is not None else float("nan"),
+                       "grid_points": int(len(sc.points))},
+            "pivots": [{"name": o.name, "position": list(p.position), "radii": list(p.radii),
+                        "requirements": list(p.requirements)} for o, p in zip(inputs.pivot_objects, sc.pivots)],
+            "colour_low": float(colour_range[0]), "colour_high": float(colour_range[1]),
+            "cameras": list(camera_names), "optimiser": dict(run.record)}

@@ -564,7 +564,7 @@ def check_without_scipy(ctx):
     msg = dep.missing_message()
     assert "scipy" in msg and "install" in msg.lower() and "Evaluate" in msg
     plane, cam = worked_scene()
-    expect_error(bpy.ops.camnet.optimise, "Optimise needs scipy")
+    expect_error(bpy.ops.camnet.optimise, "Optimise needs scipy for the de-minimax optimiser")
     users = place_user_cameras(ctx, WORKED_CLASSIC)
     for o in users:
         o.select_set(True)
@@ -572,6 +572,11 @@ def check_without_scipy(ctx):
     d = numbers(ctx)
     assert rel(d["value"], 2.278e-10) < 1e-3
     assert bpy.ops.camnet.clear() == {"FINISHED"}
+    open_scene("markers")                                 # the other two methods need scipy throughout
+    expect_error(bpy.ops.camnet.optimise, "Detectability needs scipy")
+    open_scene("room")
+    expect_error(bpy.ops.camnet.optimise, "Optimise needs scipy for the de-minimax optimiser")
+    expect_error(bpy.ops.camnet.optimise, "Stereo needs scipy", optimiser="mga")   # core.stereo itself
     return {"no_scipy_message": msg, "no_scipy_evaluate_value": d["value"], "no_scipy_exaggeration": d["exaggeration"]}
 
 
@@ -583,8 +588,441 @@ def check_core_is_bundled(ctx):
     assert top is None or top.__file__ != ctx.core.__file__
 
 
+# ------------------------------------------------------------------------------------------- detectability, stereo
+SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "blend_scenes")
+
+
+def core_module(ctx, name):
+    return importlib.import_module(f"{ctx.addon}.core.{name}")
+
+
+def open_scene(name):
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(SCENES, f"{name}.blend"))
+
+
+def job_file(name):
+    import json
+
+    with open(os.path.join(SCENES, f"{name}.optimise.json"), encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def user_state():
+    """Names, transforms, data and custom properties of every object camnet did not make."""
+    own = {o for c in bpy.data.collections if c.camnet_result.is_result for o in c.objects}
+    return sorted((o.name, o.type, tuple(v for row in o.matrix_world for v in row),
+                   o.data.name if o.data is not None else None,
+                   tuple(sorted((k, str(o[k])) for k in o.keys())))
+                  for o in bpy.data.objects if o not in own)
+
+
+def check_detectability_bundled_scene(ctx):
+    """markers.blend opens with the detectability settings and gives core's N_cm* and γ* for the same objects."""
+    det = core_module(ctx, "detectability")
+    four = core_module(ctx, "designs_detectability")
+    open_scene("markers")
+    job = job_file("markers")
+    s = scene().camnet
+    assert s.method == "DETECTABILITY" and s.det_source == "COLLECTION" and s.det_collection.name == "Objects"
+    assert job["objects"] == {"collection": "Objects"}
+    assert abs(s.det_p_star - job["p_star"]) < 1e-6 and s.det_n_max == job["n_max"]
+    assert s.det_radius == job["radius"] and abs(s.det_lambda - job["lambda"]) < 1e-6
+    assert [s.det_gamma_min, s.det_gamma_max] == job["gamma_range"]
+    # the scene's objects are core's four (translated to rest on z = 0), markers and frequencies included
+    meshes = sorted((o for o in s.det_collection.objects if o.type == "MESH"), key=lambda o: o.name)
+    mine = {o.name: o for o in ctx.scene_io.detectable_objects(meshes)}
+    ref = {o.name: o for o in four.four_objects()}
+    assert sorted(mine) == sorted(ref)
+    for name, r in ref.items():
+        m = mine[name]
+        shift = m.vertices.mean(axis=0) - r.vertices.mean(axis=0)
+        assert np.abs(m.vertices - shift - r.vertices).max() < 1e-6 and m.vertices[:, 2].min() > -1e-7
+        assert np.abs(m.marker_positions - shift - r.marker_positions).max() < 1e-6
+        assert np.abs(m.marker_normals - r.marker_normals).max() < 1e-6
+        assert m.frequency == r.frequency                    # a double custom property: exactly 0.4 / 0.2
+        assert len(m.orientations.probabilities) == len(r.orientations.probabilities)
+    before = user_state()
+    t0 = time.perf_counter()
+    assert bpy.ops.camnet.optimise() == {"FINISHED"}
+    ctx.figures["detectability_optimise_seconds"] = time.perf_counter() - t0
+    d = numbers(ctx)
+    assert d["method"] == "detectability" and d["feasible"] and d["objects"] == sorted(ref)
+    assert d["frequencies"] == [0.4, 0.2, 0.2, 0.2] and d["markers"] == [3, 4, 2, 3]
+    # core directly on its own four objects, with the job's settings
+    model = det.DetectabilityModel(list(ref.values()), job["radius"])
+    want = det.search(model, job["p_star"], job["n_max"], lam=job["lambda"], gamma_range=tuple(job["gamma_range"]))
+    assert d["n_cameras"] == want.n_cameras == 2, (d["n_cameras"], want.n_cameras)
+    assert abs(d["gamma"] - want.gamma) < 0.01, (d["gamma"], want.gamma)
+    assert abs(d["G"] - want.G) < 1e-6 and abs(d["J"] - want.J) < 1e-5 and d["G"] >= job["p_star"]
+    assert len(d["intervals"]) == len(want.intervals)
+    assert np.abs(np.array(d["intervals"]) - np.array(want.intervals)).max() < 2e-3
+    # and core's numbers for the objects read from the scene (core's θ-maps are float32 and numpy's SIMD sums
+    # depend on buffer alignment: the same search twice agrees to ~1e-8, far inside the spec's 1e-3)
+    scene_model = det.DetectabilityModel(list(mine[n] for n in sorted(mine)), job["radius"])
+    exact = det.search(scene_model, job["p_star"], job["n_max"], lam=job["lambda"],
+                       gamma_range=tuple(job["gamma_range"]))
+    assert d["n_cameras"] == exact.n_cameras and rel(d["gamma"], exact.gamma) < 1e-9
+    for key, value in (("G", exact.G), ("H", exact.H), ("G_prime", exact.G_prime), ("H_prime", exact.H_prime),
+                       ("J", exact.J)):
+        assert rel(d[key], value) < 1e-7, (key, d[key], value)
+    # N_cm* cameras on C_γ*, aimed at the sphere's centre; the circle; the user's objects untouched
+    coll = result(ctx)
+    cams = sorted((o for o in coll.objects if o.type == "CAMERA"), key=lambda o: o.name)
+    assert len(cams) == 2 and [o.name for o in cams] == d["cameras"]
+    centre = np.array(d["drawn"]["center"])
+    rho, half = d["radius"], math.radians(d["gamma"]) / 2
+    for obj in cams:
+        m = np.array(obj.matrix_world)
+        off = m[:3, 3] - centre
+        assert abs(np.linalg.norm(off) - rho) < 1e-5 and abs(off[2] - rho * math.cos(half)) < 1e-5
+        axis = -m[:3, 2] / np.linalg.norm(m[:3, 2])           # a Blender camera looks along its -Z
+        assert np.allclose(axis, -off / rho, atol=1e-5)
+    circle = coll.objects["camnet circle"]
+    v = np.array([tuple(c.co) for c in circle.data.vertices])
+    assert np.allclose(np.hypot(v[:, 0] - centre[0], v[:, 1] - centre[1]), rho * math.sin(half), atol=1e-5)
+    assert np.allclose(v[:, 2], centre[2] + rho * math.cos(half), atol=1e-5)
+    assert user_state() == before, "the user's objects changed"
+    # the paper's table: p* = 0.85 / 0.95 / 1.00 give N_cm* = 1, 2, 3 on the scene's objects as on core's
+    table = {}
+    for p_star in (0.85, 1.0):                               # (both models' curves are cached: fast)
+        a, b = det.search(scene_model, p_star, 6), det.search(model, p_star, 6)
+        assert a.n_cameras == b.n_cameras and abs(a.gamma - b.gamma) < 0.01, (p_star, a.gamma, b.gamma)
+        table[p_star] = (a.n_cameras, a.gamma, b.gamma)
+    assert [table[0.85][0], d["n_cameras"], table[1.0][0]] == [1, 2, 3]
+    return {"detectability": {"n_cameras": d["n_cameras"], "gamma": d["gamma"], "G": d["G"], "J": d["J"],
+                              "core_gamma": want.gamma, "table": {str(k): v for k, v in table.items()}}}
+
+
+def add_marked_cube(name="cube", size=0.1, location=(0.0, 0.0, 0.05), group=True, empty=True):
+    """A closed cube mesh with markers: its top four vertices in a vertex group 'markers' and/or an empty
+    parented at the centre of its +X face (local +Z along +X)."""
+    import bmesh
+    from mathutils import Matrix, Vector
+
+    me = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=size)
+    bm.to_mesh(me)
+    bm.free()
+    obj = bpy.data.objects.new(name, me)
+    obj.location = location
+    scene().collection.objects.link(obj)
+    if group:
+        top = [v.index for v in me.vertices if v.co.z > 0]
+        obj.vertex_groups.new(name="markers").add(top, 1.0, "REPLACE")
+    if empty:
+        e = bpy.data.objects.new(f"{name} marker", None)
+        e.parent = obj
+        e.matrix_parent_inverse = Matrix.Identity(4)
+        e.matrix_basis = Matrix.Translation((size / 2, 0.0, 0.0)) @ Vector((1.0, 0.0, 0.0)).to_track_quat("Z", "Y").to_matrix().to_4x4()
+        scene().collection.objects.link(e)
+    bpy.context.view_layer.update()
+    return obj
+
+
+def check_detectability_markers_and_rerun(ctx):
+    """Markers from a vertex group and from child empties, transforms applied; a re-run (also after an
+    accuracy result) replaces only the previous result; Clear leaves what was there before."""
+    det = core_module(ctx, "detectability")
+    reset()
+    cube = add_marked_cube()
+    cube.rotation_euler = (0.0, 0.0, math.radians(30))
+    cube.scale = (1.0, 1.5, 1.0)
+    cube["camnet_frequency"] = 2.0
+    bpy.context.view_layer.update()
+    (obj,) = ctx.scene_io.detectable_objects([cube])
+    m = np.array(cube.matrix_world)
+    local = np.array([tuple(v.co) for v in cube.data.vertices])
+    assert np.allclose(obj.vertices, local @ m[:3, :3].T + m[:3, 3], atol=1e-6)
+    assert len(obj.marker_positions) == 5 and obj.frequency == 2.0
+    # the empty first (+X face centre, normal +X turned by the object's rotation), then the four top vertices
+    rz = math.radians(30)
+    assert np.allclose(obj.marker_positions[0], m[:3, 3] + m[:3, :3] @ [0.05, 0.0, 0.0], atol=1e-6)
+    assert np.allclose(obj.marker_normals[0], [math.cos(rz), math.sin(rz), 0.0], atol=1e-6)
+    top = np.array([tuple(v.co) for v in cube.data.vertices if v.co.z > 0])
+    assert np.allclose(obj.marker_positions[1:], top @ m[:3, :3].T + m[:3, 3], atol=1e-6)
+    nrm = np.array([tuple(v.normal) for v in cube.data.vertices if v.co.z > 0]) @ np.linalg.inv(m[:3, :3])
+    assert np.allclose(obj.marker_normals[1:], nrm / np.linalg.norm(nrm, axis=1)[:, None], atol=1e-6)
+    assert ctx.scene_io.count_markers(cube) == 5
+    # an accuracy result first, then detectability on the same scene: one result, the accuracy one gone
+    plane = add_grid(select=False)
+    cam = add_camera()
+    s = scene().camnet
+    s.template_camera = cam
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    plane.select_set(True)
+    base = snapshot()["data"]
+    assert bpy.ops.camnet.optimise(max_evaluations=500) == {"FINISHED"}
+    cube.select_set(True)
+    plane.select_set(False)
+    s.method, s.det_source = "DETECTABILITY", "SELECTED"
+    before = user_state()
+    assert bpy.ops.camnet.optimise(det_p_star=0.9) == {"FINISHED"}
+    results = ctx.scene_io.result_collections(scene())
+    assert len(results) == 1 and numbers(ctx)["method"] == "detectability"
+    assert not [o for o in bpy.data.objects if o.name.startswith("camnet ellipsoid")]
+    first = numbers(ctx)
+    want = det.search(det.DetectabilityModel([obj], 1.0), 0.9, 6)
+    assert first["n_cameras"] == want.n_cameras and rel(first["gamma"], want.gamma) < 1e-12
+    # again with p* = 1: replaced, more cameras (or as many), still one result
+    assert bpy.ops.camnet.optimise(det_p_star=1.0) == {"FINISHED"}
+    results = ctx.scene_io.result_collections(scene())
+    again = numbers(ctx)
+    assert len(results) == 1 and again["p_star"] == 1.0 and again["n_cameras"] >= first["n_cameras"]
+    cams = [o for o in results[0].objects if o.type == "CAMERA"]
+    assert len(cams) == again["n_cameras"]
+    assert user_state() == before
+    assert bpy.ops.camnet.clear() == {"FINISHED"}
+    assert snapshot()["data"] == base, "Clear left something behind"
+    # one undo step undoes a detectability run
+    bpy.ops.ed.undo_push(message="before")
+    assert bpy.ops.camnet.optimise("EXEC_DEFAULT", True, det_p_star=0.9) == {"FINISHED"}
+    bpy.ops.ed.undo()
+    assert ctx.scene_io.current_result(bpy.context.scene) is None
+    # infeasible: no N ≤ n* reaches p*; the best reached is drawn and marked infeasible
+    assert bpy.ops.camnet.optimise(det_p_star=1.0, det_n_max=1, det_gamma_max=10.0) == {"FINISHED"}
+    d = numbers(ctx)
+    assert not d["feasible"] and d["n_cameras"] == 0 and d["drawn"]["n_cameras"] == d["best"]["n_cameras"] == 1
+    assert "no N_cm ≤ 1 reaches" in d["message"]
+
+
+def check_detectability_bad_inputs(ctx):
+    """No markers, frequencies that do not sum to a positive number, p* outside (0, 1], n* < 1, ...: an ERROR
+    naming the input and the scene unchanged (a previous result included)."""
+    open_scene("markers")
+    opt = bpy.ops.camnet.optimise
+    assert opt(det_p_star=0.85) == {"FINISHED"}
+    objs = bpy.data.collections["Objects"]
+    expect_error(opt, "p_star (threshold on G) must lie in (0, 1], got 0", det_p_star=0.0)
+    expect_error(opt, "p_star (threshold on G) must lie in (0, 1], got 1.5", det_p_star=1.5)
+    expect_error(opt, "p_star (threshold on G) must lie in (0, 1], got -0.5", det_p_star=-0.5)
+    expect_error(opt, "n_max (largest number of cameras) must be a whole number ≥ 1, got 0", det_n_max=0)
+    expect_error(opt, "n_max (largest number of cameras) must be a whole number ≥ 1, got -1", det_n_max=-1)
+    scene().camnet.det_n_max = 0                             # the panel's field allows 0 too
+    expect_error(opt, "n_max (largest number of cameras) must be a whole number ≥ 1")
+    scene().camnet.det_n_max = 6
+    expect_error(opt, "lambda (weight of H' in J_dt) must be a number ≥ 0", det_lambda=-0.1)
+    expect_error(opt, "gamma_range is empty", det_gamma_min=90.0, det_gamma_max=30.0)
+    expect_error(opt, "radius of the location sphere (0.1) must exceed", det_radius=0.1)
+    expect_error(opt, "radius of the location sphere must be a positive number", det_radius=0.0)
+    freqs = {o.name: o["camnet_frequency"] for o in objs.objects if o.type == "MESH"}
+    for o in objs.objects:
+        if o.type == "MESH":
+            o["camnet_frequency"] = 0.0
+    expect_error(opt, "frequencies (camnet_frequency) must sum to a positive number")
+    objs.objects["box"]["camnet_frequency"] = -0.4
+    expect_error(opt, "object 'box': frequency (camnet_frequency) must be ≥ 0, got -0.4")
+    objs.objects["box"]["camnet_frequency"] = "often"
+    expect_error(opt, "custom property camnet_frequency must be a finite number")
+    for name, f in freqs.items():
+        objs.objects[name]["camnet_frequency"] = f
+    # an object without markers, and an open mesh
+    bare = add_marked_cube("bare", group=False, empty=False, location=(0.5, 0.5, 0.05))
+    scene().collection.objects.unlink(bare)
+    objs.objects.link(bare)
+    expect_error(opt, "object 'bare' has no markers")
+    bare.vertex_groups.new(name="markers")                  # an empty group is no markers either
+    expect_error(opt, "object 'bare' has no markers")
+    objs.objects.unlink(bare)
+    scene().collection.objects.link(bare)
+    sheet = add_grid("sheet", n=3, half=0.05, select=False)
+    sheet.vertex_groups.new(name="markers").add([4], 1.0, "REPLACE")
+    scene().collection.objects.unlink(sheet)
+    objs.objects.link(sheet)
+    expect_error(opt, "object 'sheet': the mesh is not closed")
+    objs.objects.unlink(sheet)
+    scene().collection.objects.link(sheet)
+    # where the objects come from
+    expect_error(opt, "Detectability objects: choose a collection", det_collection="")
+    expect_error(opt, "there is no collection named 'nope'", det_collection="nope")
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    expect_error(opt, "Detectability objects: no mesh selected", det_source="SELECTED")
+    sun = bpy.data.objects["Sun"]
+    sun.select_set(True)
+    objs.objects["box"].select_set(True)
+    objs.objects["box marker 1"].select_set(True)         # a marker empty may be selected with its object
+    expect_error(opt, "selected object 'Sun' is a light, not a mesh", det_source="SELECTED")
+    expect_error(opt, "there is no object named 'nope' for the station", det_station="nope")
+    expect_error(bpy.ops.camnet.evaluate, "Evaluate judges accuracy networks only")
+
+
+def check_stereo_bundled_scene(ctx):
+    """room.blend is the paper's §5 set-up; Optimise places `count` rigs as stereo cameras (interocular
+    distance = baseline) with core's numbers for the same inputs."""
+    st = core_module(ctx, "stereo")
+    open_scene("room")
+    job = job_file("room")
+    s = scene().camnet
+    assert s.method == "STEREO" and s.stereo_room.name == job["room"]["object"] == "Room"
+    assert s.stereo_volume.name == job["volume"]["object"] and s.stereo_pivots.name == job["pivots"]["collection"]
+    paper = st.paper_setup()
+    settings = ctx.module.properties.settings_from(scene())
+    pivots = ctx.scene_io.gather_pivots(settings)
+    sc = ctx.scene_io.stereo_scene(s.stereo_room, s.stereo_volume, pivots, settings)
+    # exactly the paper's set-up: the panel's float32 values are read back as the decimals they hold
+    assert (sc.room.bounds == paper.scene.room.bounds).all(), sc.room.bounds
+    assert sc.room.bounds[2].tolist() == job["room"]["heights"] and sc.volume.step == job["volume"]["step"] == 0.1
+    assert len(sc.points) == len(paper.scene.points) == 231
+    assert (sc.points == paper.scene.points).all()
+    assert [p.position[:2] for p in sc.pivots] == [p.position[:2] for p in paper.scene.pivots]
+    assert [(p.radii, p.requirements) for p in sc.pivots] == [(p.radii, p.requirements) for p in paper.scene.pivots]
+    rig = ctx.scene_io.stereo_rig(settings)
+    assert rig == paper.rig and rig.to_json() == job["rig"], (rig, paper.rig)
+    assert s.count == job["count"] and s.stereo_refine_evaluations == job["refine_evaluations"]
+    before = user_state()
+    budget, refine = 600, 300
+    t0 = time.perf_counter()
+    assert bpy.ops.camnet.optimise(max_evaluations=budget, stereo_refine_evaluations=refine) == {"FINISHED"}
+    ctx.figures["stereo_optimise_seconds"] = time.perf_counter() - t0
+    d = numbers(ctx)
+    assert d["method"] == "stereo" and d["problem"] == "heterogeneous" and d["count"] == 4
+    # core on its own paper set-up, with core.stereo.optimise's sequence (search without polish, then refine)
+    want = st.optimise(paper.problem("heterogeneous", 4), "de-minimax", seed=0, max_evaluations=budget,
+                       refine_evaluations=refine)
+    # the global search is deterministic: the add-on's is core's, network for network
+    assert rel(d["optimiser"]["search_x"], want.search.x) < 1e-12, "the add-on's search is not core's"
+    # the refinement (SLSQP) follows last-bit differences of its inputs (numpy's SIMD sums depend on alignment),
+    # so two runs of core itself may end at different networks under numpy 1.24; the stored numbers are
+    # core's judgement of the network the add-on placed, exactly
+    problem = paper.problem("heterogeneous", 4)
+    r = problem.result(d["x"])
+    for key in ("objective", "error_sum", "resolution_sum", "average_resolution", "average_error_3d"):
+        assert rel(d[key], getattr(r, key)) < 1e-12, (key, d[key], getattr(r, key))
+    assert rel(d["pivot_resolution"], r.pivot_resolution) < 1e-12 and d["feasible"] == r.feasible
+    assert d["violations"] == r.violations and d["below"] == int(((r.seen_by > 0) & (r.resolution < r.requirement)).sum())
+    search_key = problem.evaluate(np.array(d["optimiser"]["search_x"])[None])
+    final_key = problem.evaluate(np.array(d["x"])[None])
+    assert (final_key[1][0], final_key[0][0]) <= (search_key[1][0], search_key[0][0]), "the refinement made it worse"
+    ctx.figures["stereo_refined_vs_core_rel"] = rel(d["objective"], want.result.objective)
+    # (SLSQP's line searches see values that differ in the last bits between runs — numpy's SIMD sums depend
+    # on alignment — so the refinement's evaluation count may differ by a few; its best network does not)
+    o = d["optimiser"]
+    assert o["evaluations"] - o["refine_evaluations"] == want.search.nfev == budget and o["refine_evaluations"] <= refine
+    # the rigs: Blender cameras with stereo settings, posed as core placed them
+    coll = result(ctx)
+    cams = sorted((o for o in coll.objects if o.type == "CAMERA"), key=lambda o: o.name)
+    assert len(cams) == 4 and [o.name for o in cams] == d["cameras"]
+    for obj, pose in zip(cams, r.rigs):                   # (r: core's result for the add-on's network)
+        cam = obj.data
+        assert abs(cam.stereo.interocular_distance - rig.baseline) < 1e-7, cam.stereo.interocular_distance  # float32
+        assert cam.stereo.convergence_mode == "PARALLEL" and cam.stereo.pivot == "CENTER"
+        assert abs(cam.clip_start - rig.depth_min) < 1e-6 and abs(cam.clip_end - rig.depth_max) < 1e-6
+        assert abs(cam.lens - rig.focal_px * 36.0 / rig.resolution[0]) < 1e-5 and cam.sensor_fit == "HORIZONTAL"
+        m = np.array(obj.matrix_world)
+        assert np.allclose(m[:3, 3], pose.centre, atol=1e-6)
+        assert np.allclose(ctx.core.camera.blender_rotation_to_world_to_camera(m[:3, :3]), pose.rotation, atol=1e-6)
+    grid = coll.objects["camnet resolution map"]
+    assert len(grid.data.polygons) == 231
+    assert user_state() == before, "the user's objects changed"
+    return {"stereo": {"objective": d["objective"], "feasible": d["feasible"], "x": d["x"],
+                       "search_x": d["optimiser"]["search_x"]}}
+
+
+def check_stereo_requirements_and_rerun(ctx):
+    """Where requirements are not met the result says which pivot zones and how many points; re-runs replace;
+    the numbers survive a save; undo is one step; Clear leaves nothing behind."""
+    open_scene("room")
+    base = snapshot()["data"]
+    assert bpy.ops.camnet.optimise(stereo_problem="BASELINE") == {"FINISHED"}
+    d = numbers(ctx)
+    assert d["optimiser"]["name"] == "baseline" and not d["feasible"] and not d["requirements_met"]
+    inputs = ctx.scene_io.stereo_inputs(scene(), bpy.context.view_layer, ctx.module.properties.settings_from(scene()))
+    st = core_module(ctx, "stereo")
+    r = inputs.problem.result(st.baseline_x(inputs.problem))
+    below = (r.seen_by > 0) & (r.resolution < r.requirement)
+    assert d["below"] == int(below.sum()) > 0 and d["points"] == 231
+    assert sum(z["below"] for z in d["zones"]) == d["below"]
+    assert {z["pivot"] for z in d["zones"]} == {"Pivot 1", "Pivot 2"}
+    inner = [z for z in d["zones"] if z["zone"] == 1]
+    assert all(z["requirement"] == 500.0 and z["outer"] == 0.25 for z in inner)
+    for z in d["zones"]:
+        if z["below"]:
+            assert z["worst"] < z["requirement"]
+    grid = result(ctx).objects["camnet resolution map"]
+    magenta = len(grid.data.materials) - 1
+    assert sum(1 for f in grid.data.polygons if f.material_index == magenta) == d["below"]
+    # homogeneous, then heterogeneous: each replaces the previous result
+    assert bpy.ops.camnet.optimise(stereo_problem="HOMOGENEOUS", max_evaluations=300, stereo_refine=False) == {"FINISHED"}
+    assert numbers(ctx)["problem"] == "homogeneous" and numbers(ctx)["zones"] == []
+    assert bpy.ops.camnet.optimise(count=3, max_evaluations=300, stereo_refine_evaluations=100) == {"FINISHED"}
+    results = ctx.scene_io.result_collections(scene())
+    assert len(results) == 1 and len([o for o in results[0].objects if o.type == "CAMERA"]) == 3
+    d = numbers(ctx)
+    path = os.path.join(tempfile.mkdtemp(prefix="camnet-blend-"), "room-result.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert ctx.scene_io.result_numbers(bpy.data.collections["camnet result"]) == d
+    assert bpy.ops.camnet.clear() == {"FINISHED"}
+    assert snapshot()["data"] == base, "Clear left something behind"
+    bpy.ops.ed.undo_push(message="before")
+    assert bpy.ops.camnet.optimise("EXEC_DEFAULT", True, stereo_problem="BASELINE") == {"FINISHED"}
+    bpy.ops.ed.undo()
+    assert ctx.scene_io.current_result(bpy.context.scene) is None
+    os.remove(path)
+
+
+def check_stereo_bad_inputs(ctx):
+    """A pivot outside the room, radii not increasing, requirements not decreasing, D_min ≥ D_max, baseline ≤ 0,
+    a flat working volume, a room that cannot hold a camera, ...: an ERROR naming it, the scene unchanged."""
+    open_scene("room")
+    opt = bpy.ops.camnet.optimise
+    assert opt(stereo_problem="BASELINE") == {"FINISHED"}          # a previous result must survive
+    p1 = bpy.data.objects["Pivot 1"]
+    p1.location.x = 5.0
+    bpy.context.view_layer.update()
+    expect_error(opt, "Stereo pivot 'Pivot 1' at (5, 1.25) is outside the room (x 0…4, y 0…2.5)")
+    p1.location.x = 1.5
+    bpy.context.view_layer.update()
+    p1["camnet_radii"], p1["camnet_requirements"] = [0.5, 0.25], [500.0, 300.0, 150.0]
+    expect_error(opt, "Stereo pivot 'Pivot 1': pivot at [1.5, 1.25, 1.0]: radii must be increasing")
+    p1["camnet_radii"], p1["camnet_requirements"] = [0.25], [150.0, 500.0]
+    expect_error(opt, "requirements must be decreasing (r_1 > r_2 > …), got [150.0, 500.0]")
+    p1["camnet_requirements"] = [500.0]
+    expect_error(opt, "1 radii need 2 requirements")
+    del p1["camnet_requirements"]
+    expect_error(opt, "Stereo pivot 'Pivot 1' has no custom property camnet_requirements")
+    p1["camnet_requirements"] = [500.0, 150.0]
+    expect_error(opt, "rig depth_min (4) must be below depth_max (4)", stereo_depth_min=4.0, stereo_depth_max=4.0)
+    expect_error(opt, "rig depth_min (5) must be below depth_max (4)", stereo_depth_min=5.0)
+    expect_error(opt, "rig baseline must be positive (m), got 0", stereo_baseline=0.0)
+    expect_error(opt, "rig baseline must be positive (m), got -0.1", stereo_baseline=-0.1)
+    scene().camnet.stereo_baseline = 0.0
+    expect_error(opt, "rig baseline must be positive")
+    scene().camnet.stereo_baseline = 0.12
+    expect_error(opt, "count (number of stereo rigs) must be a whole number ≥ 1, got 0", count=0)
+    expect_error(opt, "working volume step must be positive", stereo_step=0.0)
+    expect_error(opt, "refine evaluations must be a whole number ≥ 1", stereo_refine_evaluations=0)
+    # a working volume with too few non-coplanar vertices (3D), or collinear ones (2D)
+    flat = add_grid("flat zone", n=2, half=0.5, select=False)
+    flat.location = (2.0, 1.25, 1.0)
+    bpy.context.view_layer.update()
+    expect_error(opt, "Stereo working volume 'flat zone': working volume needs at least 4 non-coplanar vertices",
+                 stereo_volume="flat zone", stereo_dims="3D")
+    line = bpy.data.objects.new("line", bpy.data.meshes.new("line"))
+    line.data.from_pydata([(1.0, 1.0, 1.0), (2.0, 1.0, 1.0), (3.0, 1.0, 1.0)], [], [])
+    scene().collection.objects.link(line)
+    expect_error(opt, "needs at least 3 non-collinear (in x, y) vertices", stereo_volume="line")
+    # a room that cannot hold a camera: flat, placement heights empty or outside it
+    expect_error(opt, "Stereo room: 'flat zone' is 1 x 1 x 0: the room cannot hold a camera", stereo_room="flat zone")
+    expect_error(opt, "placement heights 2.2…1 are empty (min above max): the room cannot hold a camera",
+                 stereo_z_min=2.2, stereo_z_max=1.0)
+    expect_error(opt, "placement heights 1…3 reach outside room 'Room' (z 0…2.5)", stereo_z_max=3.0)
+    expect_error(opt, "Stereo room: 'Pivot 2' is a empty, not a mesh", stereo_room="Pivot 2")
+    expect_error(opt, "Stereo room: choose an object", stereo_room="")
+    expect_error(opt, "Stereo working volume: there is no object named 'nope'", stereo_volume="nope")
+    expect_error(opt, "Stereo pivots: collection 'Pivots' may hold only empties; 'line' is not",
+                 stereo_pivots="Pivots") if bpy.data.collections["Pivots"].objects.link(line) is None else None
+    bpy.data.collections["Pivots"].objects.unlink(line)
+    expect_error(opt, "Stereo pivots: there is no collection named 'nope'", stereo_pivots="nope")
+    expect_error(bpy.ops.camnet.evaluate, "Evaluate judges accuracy networks only")
+
+
 CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, check_same_seed_same_result,
           check_rerun_replaces, check_user_objects_untouched, check_evaluate_numbers, check_evaluate_keeps_result_cameras,
           check_undo_one_step, check_saved_blend_keeps_numbers, check_targets_from_mesh, check_operator_keywords,
-          check_bad_inputs, check_format_length, check_thousand_ellipsoids, check_unobservable_markers]
+          check_bad_inputs, check_format_length, check_thousand_ellipsoids, check_unobservable_markers,
+          check_detectability_bundled_scene, check_detectability_markers_and_rerun, check_detectability_bad_inputs,
+          check_stereo_bundled_scene, check_stereo_requirements_and_rerun, check_stereo_bad_inputs]
 NO_SCIPY_CHECKS = [check_register_twice, check_core_is_bundled, check_without_scipy]

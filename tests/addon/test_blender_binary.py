@@ -24,6 +24,12 @@ def test_checks_in_blender_binary(addon, addon_zip, tmp_path, capsys):
     assert checks.rel(theirs["evaluate_value"], ours["evaluate_value"]) < 1e-9
     assert checks.rel(theirs["evaluate_sigma_max"], ours["evaluate_sigma_max"]) < 1e-9
     assert checks.rel(theirs["evaluate_exaggeration"], ours["evaluate_exaggeration"]) < 1e-9
+    # stereo: the global search on room.blend is the same network in Blender 3.4 (numpy 1.24, scipy 1.10) as in
+    # the wheel (numpy 1.26, scipy 1.13); detectability's N_cm* and γ* are checked against core inside each
+    stereo = data["checks"]["stereo_bundled_scene"]["numbers"]["stereo"]
+    assert checks.rel(stereo["search_x"], checks.check_stereo_bundled_scene(addon)["stereo"]["search_x"]) < 1e-9
+    det = data["checks"]["detectability_bundled_scene"]["numbers"]["detectability"]
+    assert det["n_cameras"] == 2 and abs(det["gamma"] - det["core_gamma"]) < 0.01
     with capsys.disabled():
         print(f"\nBlender {data['blender']} (Python {data['python']}, numpy {data['numpy']}, "
               f"scipy {data['scipy'] and data['scipy']['version']}): {len(data['checks'])} checks passed; figures "

@@ -3,7 +3,9 @@
 Background Blender runs no timers and no modal operators, so this is the only place the UI path is tested as
 a user meets it: Optimise pressed with INVOKE_DEFAULT runs modal over real timer events, undo/redo, ESC and
 Cancel half way leave the scene as it was, and a screenshot shows the panel, cameras and ellipsoids
-(tests/blender/gui_check.py).  Set CAMNET_SCREENSHOTS=DIR to keep the pictures (docs/addon*.png come from it).
+(tests/blender/gui_check.py); the same for the stereo method on blend_scenes/room.blend and the
+detectability method on blend_scenes/markers.blend.  Set CAMNET_SCREENSHOTS=DIR to keep the pictures
+(docs/addon*.png come from it).
 """
 import os
 import shutil
@@ -59,3 +61,21 @@ def test_gui_without_scipy(addon_zip, tmp_path):
     assert "sudo apt-get install python3-scipy" in data["message"]
     assert data["message"] in out                      # printed when the add-on was enabled
     keep(shot, "addon-no-scipy.png")
+
+
+def test_gui_methods_modal_cancel_screenshots(addon_zip, tmp_path):
+    """Stereo on room.blend modal and ESC-cancelled, detectability on markers.blend; a screenshot of each."""
+    stereo, det = tmp_path / "addon-stereo.png", tmp_path / "addon-detectability.png"
+    data, _ = gui(addon_zip, tmp_path, "--methods", launch.ROOT / "blend_scenes", "--screenshot", stereo,
+                  "--detectability-screenshot", det)
+    steps = [s["step"] for s in data["steps"]]
+    for expected in ("ok: stereo Optimise invoked from a 3D view runs modal",
+                     "ok: the UI loop ran between stereo optimiser steps",
+                     "ok: 4 rigs placed as stereo cameras (interocular distance = baseline)",
+                     "ok: ESC cancelled the stereo run and left the scene unchanged",
+                     "ok: detectability Optimise from a 3D view runs to the end at once",
+                     "ok: N_cm* = 2 cameras on the circle C_γ*"):
+        assert expected in steps, steps
+    assert stereo.stat().st_size > 10000 and det.stat().st_size > 10000
+    keep(stereo, "addon-stereo.png")
+    keep(det, "addon-detectability.png")

@@ -34,6 +34,9 @@ def parse_args():
     p.add_argument("--screenshot", required=True)
     p.add_argument("--progress-screenshot", help="also save a screenshot while a run is going on")
     p.add_argument("--block-scipy", action="store_true", help="scipy hidden: check the panel's warning instead")
+    p.add_argument("--methods", metavar="SCENES", help="the detectability and stereo methods on SCENES/room.blend "
+                                                       "and SCENES/markers.blend instead")
+    p.add_argument("--detectability-screenshot", help="with --methods: the detectability result's screenshot")
     p.add_argument("--timeout", type=float, default=150.0)
     return p.parse_args(argv)
 
@@ -348,13 +351,114 @@ def script_no_scipy():
     yield from screenshot(ARGS.screenshot)
 
 
+def open_blend(path):
+    """Open a .blend from the timer (the script's timer is persistent, so it survives the load)."""
+    with bpy.context.temp_override(window=window()):
+        bpy.ops.wm.open_mainfile(filepath=path)
+    _SIDEBAR_OPEN.clear()
+    yield 1.0
+
+
+def frame(location, rotation_deg, distance):
+    from mathutils import Euler, Vector
+
+    win, area, region = view3d()
+    space = area.spaces.active
+    space.shading.type = "SOLID"
+    space.shading.color_type = "MATERIAL"
+    r3d = space.region_3d
+    r3d.view_perspective = "PERSP"
+    r3d.view_rotation = Euler(tuple(math.radians(a) for a in rotation_deg), "XYZ").to_quaternion()
+    r3d.view_location = Vector(location)
+    r3d.view_distance = distance
+
+
+def script_methods():
+    """Stereo on room.blend (modal over timer events, ESC-cancel leaves the scene unchanged, a screenshot)
+    and detectability on markers.blend (synchronous from the UI, a screenshot)."""
+    import addon_utils
+
+    prefs = bpy.context.preferences
+    prefs.use_preferences_save = False
+    assert bpy.ops.preferences.addon_install(filepath=ARGS.zip, overwrite=True) == {"FINISHED"}
+    bpy.utils.refresh_script_paths()
+    check(addon_utils.enable("camnet", default_set=True, handle_error=None) is not None, "add-on enabled")
+    yield 0.2
+
+    # stereo: the paper's room; Optimise from a 3D view runs modal, step by step, then refines
+    yield from open_blend(os.path.join(ARGS.methods, "room.blend"))
+    sc = bpy.context.scene
+    check(sc.camnet.method == "STEREO", "room.blend opens with the stereo method")
+    before = snapshot()
+    ret = invoke_optimise(max_evaluations=3000, stereo_refine_evaluations=1000)
+    check(ret == {"RUNNING_MODAL"}, "stereo Optimise invoked from a 3D view runs modal", returned=sorted(ret))
+    check(result_collection() is None, "nothing is written while the stereo search goes on")
+    seen, gens = yield from wait_until_stopped()
+    check(seen >= 2 and len(gens) >= 2, "the UI loop ran between stereo optimiser steps", polls=seen,
+          generations_seen=len(gens))
+    coll = result_collection()
+    d = coll["camnet"].to_dict()
+    rigs = [o for o in coll.objects if o.type == "CAMERA"]
+    check(d["method"] == "stereo" and len(rigs) == 4 and all(
+        abs(o.data.stereo.interocular_distance - d["rig"]["baseline"]) < 1e-6 for o in rigs),
+        "4 rigs placed as stereo cameras (interocular distance = baseline)", objective=d["objective"],
+        feasible=d["feasible"], evaluations=d["optimiser"]["evaluations"])
+    check([o for o in before["objects"]] == [o for o in snapshot()["objects"] if not o[0].startswith("camnet")],
+          "the user's objects did not change")
+    REPORT["stereo"] = {k: d[k] for k in ("objective", "feasible", "average_resolution", "pivot_resolution",
+                                          "below")}
+    REPORT["stereo"]["wall_seconds"] = d["optimiser"]["wall_seconds"]
+    # (the rigs' matrix_world as written; the next depsgraph evaluation recomputes it from location and
+    # rotation, which differs in the last float32 bits: let it happen before taking the reference)
+    bpy.context.view_layer.update()
+    yield 0.3
+    after = snapshot()
+    ret = invoke_optimise(seed=1, max_evaluations=20000)
+    t = time.perf_counter()
+    while progress().running and progress().generation < 5 and time.perf_counter() - t < 30:
+        yield 0.05
+    check(progress().running, "second stereo run still going at generation 5", generation=progress().generation)
+    win, area, region = view3d()
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + region.width // 2,
+                       y=region.y + region.height // 2)
+    win.event_simulate(type="ESC", value="PRESS", x=region.x + region.width // 2, y=region.y + region.height // 2)
+    win.event_simulate(type="ESC", value="RELEASE", x=region.x + region.width // 2, y=region.y + region.height // 2)
+    yield from wait_until_stopped(10.0)
+    yield 0.2
+    now = snapshot()
+    check(now == after, "ESC cancelled the stereo run and left the scene unchanged",
+          **({} if now == after else {"changed": [k for k in now if now[k] != after[k]],
+                                      "objects": sorted(set(now["objects"]) ^ set(after["objects"]))[:6]}))
+    yield from open_sidebar()
+    frame((2.0, 1.1, 0.9), (52.0, 0.0, 18.0), 6.8)
+    yield 1.0
+    yield from screenshot(ARGS.screenshot)
+
+    # detectability: the paper's four objects; one call of the search, synchronous even from the UI
+    yield from open_blend(os.path.join(ARGS.methods, "markers.blend"))
+    check(bpy.context.scene.camnet.method == "DETECTABILITY", "markers.blend opens with the detectability method")
+    t = time.perf_counter()
+    ret = invoke_optimise()
+    check(ret == {"FINISHED"}, "detectability Optimise from a 3D view runs to the end at once",
+          seconds=round(time.perf_counter() - t, 2))
+    coll = result_collection()
+    d = coll["camnet"].to_dict()
+    check(d["n_cameras"] == 2 and len([o for o in coll.objects if o.type == "CAMERA"]) == 2,
+          "N_cm* = 2 cameras on the circle C_γ*", gamma=d["gamma"], G=d["G"], J=d["J"])
+    REPORT["detectability"] = {k: d[k] for k in ("n_cameras", "gamma", "G", "J", "intervals")}
+    yield from open_sidebar()
+    frame((0.0, 0.0, 0.3), (62.0, 0.0, 32.0), 2.9)
+    yield 1.0
+    yield from screenshot(ARGS.detectability_screenshot)
+
+
 def main():
     global ARGS
     ARGS = parse_args()
     bpy.context.preferences.view.show_splash = False
     if ARGS.block_scipy:
         sys.meta_path.insert(0, NoScipy())
-    gen = script_no_scipy() if ARGS.block_scipy else script()
+    gen = script_no_scipy() if ARGS.block_scipy else (script_methods() if ARGS.methods else script())
 
     def tick():
         if time.perf_counter() - T0 > ARGS.timeout:
@@ -367,7 +471,7 @@ def main():
             finish(False, traceback.format_exc())
         return None
 
-    bpy.app.timers.register(tick, first_interval=1.0)
+    bpy.app.timers.register(tick, first_interval=1.0, persistent=True)   # persistent: survives a file load
 
 
 main()
