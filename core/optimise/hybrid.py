@@ -62,6 +62,7 @@ class DEMinimax(Optimiser):
         self.group = getattr(self.problem, "group_size", 1)
         self.cells = dim // self.group
         self.stage = "global"
+        self._polish_queue = None
         self.stale = 0
         # Latin-hypercube start: every variable's range is covered evenly
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
@@ -180,11 +181,17 @@ class DEMinimax(Optimiser):
         return starts
 
     def _polish_all(self):
-        for x0 in self._polish_starts():
-            if self.remaining_evaluations is not None and self.remaining_evaluations <= self.problem.dim + 1:
-                break
-            self._polish(x0)
-        return f"{self._polish_reason}; minimax polish done"
+        """One polish start per step (so a Blender timer tick never waits for all of them)."""
+        if self._polish_queue is None:
+            self._polish_queue = self._polish_starts()
+        if self._polish_queue and (self.remaining_evaluations is None
+                                   or self.remaining_evaluations > self.problem.dim + 1):
+            self._polish(self._polish_queue.pop(0))
+        else:
+            self._polish_queue = []
+        if not self._polish_queue:
+            return f"{self._polish_reason}; minimax polish done"
+        return None
 
     def _polish(self, x0):
         """SLSQP on the epigraph form in variables (x, t); Jacobian by forward differences."""
