@@ -223,7 +223,7 @@ def run_detectability(args, raw, command, scene=None) -> int:
     t0 = time.perf_counter()
     job = detect_jobs.load_detect_job(raw, Path(args.job), require=command, scene=scene)
     data = detect_jobs.run(job, command)
-    intrinsics = jobs.parse_intrinsics(raw.get("camera", {}))
+    intrinsics = jobs.parse_intrinsics({})  # for the COLMAP model only: the model assumes a wide enough view
     rows = []
     for i, c in enumerate(data.get("camera_positions") or []):
         c = np.asarray(c)

@@ -27,8 +27,10 @@ from core.errors import InputError
 
 from .jobs import _check_keys, _number
 
+# No "camera" key: the model takes the field of view as large enough (the paper's assumption 3, the spec's
+# rule when no intrinsics are given); cameras.csv and the COLMAP model use core's default intrinsics.
 TOP_KEYS = {"method", "name", "objects", "radius", "gamma_range", "p_star", "lambda", "n_max", "sphere_center",
-            "gamma", "n_cameras", "step", "camera"}
+            "gamma", "n_cameras", "step"}
 OBJECT_KEYS = {"name", "mesh", "frequency", "markers", "orientations"}
 
 
