@@ -145,8 +145,13 @@ def _draw_result(layout, scene, width=40):
         return
     method = d.get("method", "accuracy")
     box = layout.box()
-    box.label(text=f"{coll.name} ({method if method != 'accuracy' else d.get('command', '')})",
-              icon="OUTLINER_COLLECTION")
+    if method == "stereo":
+        title = f"stereo: {d.get('problem', '')}"
+    elif method == "detectability":
+        title = "detectability result"
+    else:
+        title = f"{coll.name} ({d.get('command', '')})"
+    box.label(text=title, icon="OUTLINER_COLLECTION")
     col = box.column(align=True)
 
     def row(label, value, alert=False):
@@ -323,7 +328,8 @@ def _draw_detectability(box, col, row, d, width):
         row("G", f"{d.get('G', math.nan):.4f}")
         row("J_dt", f"{d.get('J', math.nan):.4f}")
         row("H", f"{d.get('H', math.nan):.4f}")
-        row("G′, H′", f"{d.get('G_prime', math.nan):.4f}, {d.get('H_prime', math.nan):.4f}")
+        row("G′", f"{d.get('G_prime', math.nan):.4f}")
+        row("H′", f"{d.get('H_prime', math.nan):.4f}")
     else:
         b = d.get("best", {})
         row("N_cm*", "none", alert=True)
@@ -342,19 +348,18 @@ def _draw_detectability(box, col, row, d, width):
     split = col.split(factor=0.5, align=True)
     split.label(text="time")
     split.label(text=f"{d.get('optimiser', {}).get('wall_seconds', d.get('seconds', 0)):.1f} s")
-    _wrapped(box, "Cameras drawn for θ = 0; orientations computed (quasi-static).", width, icon="INFO")
+    _wrapped(box, "Cameras drawn for θ = 0. Orientations: computed.", width - 4, icon="INFO")
 
 
 def _draw_stereo(box, col, row, d, width):
     kind = d.get("problem", "")
-    row("problem", kind)
     row("rigs", f"{d.get('count', 0)}")
     unit = " m²" if kind != "homogeneous" else ""
     row("objective", f"{d.get('objective', math.nan):.4g}{unit}")
-    row("resolution, zone", f"{d.get('average_resolution', math.nan):.0f} px/m")
+    row("res. (mean)", f"{d.get('average_resolution', math.nan):.0f} px/m")
     if d.get("pivot_resolution"):
-        row("at pivots", ", ".join(f"{v:.0f}" for v in d["pivot_resolution"]) + " px/m")
-    row("3D error (mean)", scene_io.format_length(d.get("average_error_3d", math.nan)))
+        row("res. at pivots", ", ".join(f"{v:.0f}" for v in d["pivot_resolution"]))
+    row("3D error", scene_io.format_length(d.get("average_error_3d", math.nan)))
     met = d.get("feasible")
     what = "requirements" if kind != "homogeneous" else "constraints"
     row(what, "all met" if met else "NOT met", alert=not met)
@@ -363,7 +368,7 @@ def _draw_stereo(box, col, row, d, width):
     sub = box.column(align=True)
     sub.alert = True
     if d.get("below"):
-        sub.label(text=f"below requirement: {d['below']} of {d.get('points')} points", icon="ERROR")
+        _wrapped(sub, f"below requirement: {d['below']} of {d.get('points')} points", width - 4, icon="ERROR")
     for z in d.get("zones", []):
         if not z.get("below") and not z.get("unseen"):
             continue
@@ -372,15 +377,15 @@ def _draw_stereo(box, col, row, d, width):
             f"≥ {z['inner']:g} m" if not math.isfinite(outer) else f"{z['inner']:g}–{outer:g} m")
         _wrapped(sub, f"{z['pivot']} zone {z['zone']} ({ring}, {z['requirement']:g} px/m): {z['below']} of "
                       f"{z['points']} below, worst {z['worst']:.0f}" + (f", {z['unseen']} unseen" if z.get("unseen") else ""),
-                 width, icon="BLANK1")
+                 width - 4, icon="BLANK1")
     if d.get("unseen"):
-        sub.label(text=f"not seen by any rig: {d['unseen']} points", icon="ERROR")
+        _wrapped(sub, f"not seen by any rig: {d['unseen']} points", width - 4, icon="ERROR")
     if d.get("unpaired") or (math.isfinite(d.get("view_360_deg", math.nan)) and d["view_360_deg"] < 0):
-        sub.label(text=f"360° rule: {d.get('unpaired', 0)} unpaired, worst {d.get('view_360_deg', 0):.0f}°",
-                  icon="ERROR")
+        _wrapped(sub, f"360° rule: {d.get('unpaired', 0)} (point, rig) pairs unpaired, worst "
+                      f"{d.get('view_360_deg', 0):.0f}° over", width - 4, icon="ERROR")
     if d.get("slacks", {}).get("room", 0) < 0:
-        sub.label(text="a rig is outside the room", icon="ERROR")
-    _wrapped(box, "Magenta cells of the map are below their requirement.", width, icon="INFO")
+        _wrapped(sub, "a rig is outside the room", width - 4, icon="ERROR")
+    _wrapped(box, "Magenta cells of the map are below their requirement.", width - 4, icon="INFO")
 
 
 class VIEW3D_PT_camnet_det_objects(_CamnetPanel, Panel):

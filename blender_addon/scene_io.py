@@ -650,7 +650,41 @@ def _build_result(scene, command: str, fill, carried=()):
     for old in old_results:
         remove_result(scene, old, keep=carried)
     coll.name = RESULT_NAME                       # the old one is gone: take the plain name back
+    _plain_names(coll, carried)
     return coll
+
+
+def _plain_names(coll, carried=()) -> None:
+    """What camnet made while the previous result still existed got ``.001`` names; with that result gone,
+    give them their plain names back (only where the name is free) and keep the stored names in step."""
+    import re
+
+    owned = coll.camnet_result
+    renamed = {}
+    groups = (("objects", [r.object for r in owned.objects if r.object is not None and r.object not in carried]),
+              ("cameras", [r.camera for r in owned.camera_data if r.camera is not None]),
+              ("meshes", [r.mesh for r in owned.meshes if r.mesh is not None]),
+              ("materials", [r.material for r in owned.materials if r.material is not None]))
+    carried_data = {o.data for o in carried if o.data is not None}
+    for kind, ids in groups:
+        store = getattr(bpy.data, kind)
+        for idb in ids:
+            if idb in carried_data:
+                continue
+            base = re.sub(r"\.\d{3}$", "", idb.name)
+            if base != idb.name and store.get(base) is None:
+                old = idb.name
+                idb.name = base
+                if kind == "objects":
+                    renamed[old] = idb.name
+    group = coll.get(NUMBERS_KEY)
+    if renamed and group is not None:
+        d = group.to_dict()
+        if "cameras" in d:
+            d["cameras"] = [renamed.get(n, n) for n in d["cameras"]]
+        for rig in d.get("rigs", []):
+            rig["name"] = renamed.get(rig["name"], rig["name"])
+        coll[NUMBERS_KEY] = d
 
 
 def _link(coll, owned, obj):
@@ -1422,9 +1456,8 @@ def write_stereo_result(scene, run: StereoRun):
         data.sensor_fit, data.sensor_width = "HORIZONTAL", 36.0
         data.sensor_height = 36.0 * rig.resolution[1] / rig.resolution[0]
         data.lens = rig_camera_lens(rig)
-        data.clip_start, data.clip_end = rig.depth_min, rig.depth_max
-        data.show_limits = True
-        data.display_size = 0.25
+        data.clip_start, data.clip_end = rig.depth_min, rig.depth_max      # the cutoff depths (Limits shows them)
+        data.display_size = 0.3
         data.stereo.interocular_distance = rig.baseline
         data.stereo.convergence_mode = "PARALLEL"
         data.stereo.pivot = "CENTER"

@@ -281,6 +281,8 @@ def check_rerun_replaces(ctx):
     assert len(data["meshes"]) == len(base["meshes"]) + 1
     assert len(data["materials"]) == len(base["materials"]) + 16
     assert len(data["objects"]) == len(base["objects"]) + 3 + 25
+    assert sorted(numbers(ctx)["cameras"]) == sorted(o.name for o in cams) == ["camnet camera 1", "camnet camera 2",
+                                                                             "camnet camera 3"]
     assert first  # the first result existed
     assert bpy.ops.camnet.clear() == {"FINISHED"}
     assert snapshot()["data"] == base, "Clear results left something behind"
@@ -772,6 +774,7 @@ def check_detectability_markers_and_rerun(ctx):
     assert len(results) == 1 and again["p_star"] == 1.0 and again["n_cameras"] >= first["n_cameras"]
     cams = [o for o in results[0].objects if o.type == "CAMERA"]
     assert len(cams) == again["n_cameras"]
+    assert sorted(o.name for o in cams) == sorted(again["cameras"]) == [f"camnet camera {i + 1}" for i in range(len(cams))]
     assert user_state() == before
     assert bpy.ops.camnet.clear() == {"FINISHED"}
     assert snapshot()["data"] == base, "Clear left something behind"
@@ -950,6 +953,12 @@ def check_stereo_requirements_and_rerun(ctx):
     results = ctx.scene_io.result_collections(scene())
     assert len(results) == 1 and len([o for o in results[0].objects if o.type == "CAMERA"]) == 3
     d = numbers(ctx)
+    # a re-run's objects and data take their plain names back once the previous result is gone
+    assert sorted(o.name for o in results[0].objects) == ["camnet resolution map", "camnet rig 1", "camnet rig 2",
+                                                          "camnet rig 3"]
+    assert d["cameras"] == [r["name"] for r in d["rigs"]] == ["camnet rig 1", "camnet rig 2", "camnet rig 3"]
+    assert not [i.name for kind in ("objects", "meshes", "cameras", "materials") for i in getattr(bpy.data, kind)
+                if i.name.startswith("camnet") and i.name[-4:-3] == "."]
     path = os.path.join(tempfile.mkdtemp(prefix="camnet-blend-"), "room-result.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path)
@@ -1012,9 +1021,10 @@ def check_stereo_bad_inputs(ctx):
     expect_error(opt, "Stereo room: 'Pivot 2' is a empty, not a mesh", stereo_room="Pivot 2")
     expect_error(opt, "Stereo room: choose an object", stereo_room="")
     expect_error(opt, "Stereo working volume: there is no object named 'nope'", stereo_volume="nope")
-    expect_error(opt, "Stereo pivots: collection 'Pivots' may hold only empties; 'line' is not",
-                 stereo_pivots="Pivots") if bpy.data.collections["Pivots"].objects.link(line) is None else None
-    bpy.data.collections["Pivots"].objects.unlink(line)
+    pivots = bpy.data.collections["Pivots"]
+    pivots.objects.link(line)
+    expect_error(opt, "Stereo pivots: collection 'Pivots' may hold only empties; 'line' is not")
+    pivots.objects.unlink(line)
     expect_error(opt, "Stereo pivots: there is no collection named 'nope'", stereo_pivots="nope")
     expect_error(bpy.ops.camnet.evaluate, "Evaluate judges accuracy networks only")
 

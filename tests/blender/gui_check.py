@@ -37,6 +37,7 @@ def parse_args():
     p.add_argument("--methods", metavar="SCENES", help="the detectability and stereo methods on SCENES/room.blend "
                                                        "and SCENES/markers.blend instead")
     p.add_argument("--detectability-screenshot", help="with --methods: the detectability result's screenshot")
+    p.add_argument("--unmet-screenshot", help="with --methods: the stereo baseline (requirements not met)")
     p.add_argument("--timeout", type=float, default=150.0)
     return p.parse_args(argv)
 
@@ -389,10 +390,26 @@ def script_methods():
     yield from open_blend(os.path.join(ARGS.methods, "room.blend"))
     sc = bpy.context.scene
     check(sc.camnet.method == "STEREO", "room.blend opens with the stereo method")
+    yield from open_sidebar()
+    # the baseline placement first: requirements not met, the panel draws where (any error: a Traceback)
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.camnet.optimise(stereo_problem="BASELINE")
+    d = result_collection()["camnet"].to_dict()
+    check(not d["requirements_met"] and d["below"] > 0 and d["zones"], "baseline: requirements not met, zones listed",
+          below=d["below"], zones=[(z["pivot"], z["zone"], z["below"]) for z in d["zones"]])
+    for a in win.screen.areas:
+        a.tag_redraw()
+    yield 0.5
+    if ARGS.unmet_screenshot:
+        frame((2.0, 1.15, 0.9), (50.0, 0.0, 18.0), 6.2)
+        yield 0.5
+        yield from screenshot(ARGS.unmet_screenshot)
     before = snapshot()
-    ret = invoke_optimise(max_evaluations=3000, stereo_refine_evaluations=1000)
+    ret = invoke_optimise(max_evaluations=1500, stereo_refine_evaluations=500)
     check(ret == {"RUNNING_MODAL"}, "stereo Optimise invoked from a 3D view runs modal", returned=sorted(ret))
-    check(result_collection() is None, "nothing is written while the stereo search goes on")
+    check(result_collection()["camnet"].to_dict()["problem"] == "baseline",
+          "nothing is written while the stereo search goes on")
     seen, gens = yield from wait_until_stopped()
     check(seen >= 2 and len(gens) >= 2, "the UI loop ran between stereo optimiser steps", polls=seen,
           generations_seen=len(gens))
@@ -403,8 +420,8 @@ def script_methods():
         abs(o.data.stereo.interocular_distance - d["rig"]["baseline"]) < 1e-6 for o in rigs),
         "4 rigs placed as stereo cameras (interocular distance = baseline)", objective=d["objective"],
         feasible=d["feasible"], evaluations=d["optimiser"]["evaluations"])
-    check([o for o in before["objects"]] == [o for o in snapshot()["objects"] if not o[0].startswith("camnet")],
-          "the user's objects did not change")
+    mine = lambda snap: [o for o in snap["objects"] if not o[0].startswith("camnet")]  # noqa: E731
+    check(mine(before) == mine(snapshot()), "the user's objects did not change")
     REPORT["stereo"] = {k: d[k] for k in ("objective", "feasible", "average_resolution", "pivot_resolution",
                                           "below")}
     REPORT["stereo"]["wall_seconds"] = d["optimiser"]["wall_seconds"]
@@ -429,8 +446,7 @@ def script_methods():
     check(now == after, "ESC cancelled the stereo run and left the scene unchanged",
           **({} if now == after else {"changed": [k for k in now if now[k] != after[k]],
                                       "objects": sorted(set(now["objects"]) ^ set(after["objects"]))[:6]}))
-    yield from open_sidebar()
-    frame((2.0, 1.1, 0.9), (52.0, 0.0, 18.0), 6.8)
+    frame((2.0, 1.15, 0.9), (50.0, 0.0, 18.0), 6.2)
     yield 1.0
     yield from screenshot(ARGS.screenshot)
 
@@ -447,9 +463,17 @@ def script_methods():
           "N_cm* = 2 cameras on the circle C_γ*", gamma=d["gamma"], G=d["G"], J=d["J"])
     REPORT["detectability"] = {k: d[k] for k in ("n_cameras", "gamma", "G", "J", "intervals")}
     yield from open_sidebar()
-    frame((0.0, 0.0, 0.3), (62.0, 0.0, 32.0), 2.9)
+    frame((0.0, 0.0, 0.28), (62.0, 0.0, 32.0), 2.5)
     yield 1.0
     yield from screenshot(ARGS.detectability_screenshot)
+    # no count reaches p*: the panel says so (drawn once; any error: a Traceback)
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.camnet.optimise(det_p_star=1.0, det_n_max=1, det_gamma_max=10.0)
+    check(not result_collection()["camnet"].to_dict()["feasible"], "infeasible detectability result drawn")
+    for a in win.screen.areas:
+        a.tag_redraw()
+    yield 0.5
 
 
 def main():
