@@ -100,7 +100,7 @@ class SceneAdapter:
         wrong = [o.name for o in objs if o.type != kind]
         if wrong:
             raise self._error(f"{what}: {', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not "
-                              f"{'a mesh' if kind == 'MESH' else 'a camera'}")
+                              f"{dict(MESH='a mesh', CAMERA='a camera', EMPTY='an empty')[kind]}")
         return objs
 
     def settings(self, **kw):
@@ -155,6 +155,27 @@ class SceneAdapter:
         """Inside Blender, occlusion goes through mathutils.bvhtree (blender_addon/occlusion.py)."""
         occlusion = importlib.import_module(self.io.__name__.rsplit(".", 1)[0] + ".occlusion")
         return occlusion.BVHOccluder(vertices, triangles, ignore_near)
+
+    def stereo_scene(self, raw):
+        """room {object, heights}, volume {object, step, dims}, pivots {collection | objects} → StereoScene."""
+        from .jobs import _check_keys, _number
+
+        room, volume, pivots = raw["room"], raw.get("volume"), raw.get("pivots", {"objects": []})
+        _check_keys(room, {"object", "heights"}, "stereo room")
+        if not isinstance(volume, dict) or "object" not in volume:
+            raise self._error("stereo volume: with a room object, give {\"object\": name, \"step\": s, \"dims\": 2|3}")
+        _check_keys(volume, {"object", "step", "dims"}, "stereo volume")
+        heights = room.get("heights", [0.0, 2.5])
+        if not isinstance(heights, list) or len(heights) != 2:
+            raise self._error("stereo room heights must be [z_min, z_max] of the camera positions")
+        settings = self.settings(stereo_z_min=_number(heights[0], "room heights"),
+                                 stereo_z_max=_number(heights[1], "room heights"),
+                                 stereo_step=_number(volume.get("step", 0.1), "volume step"),
+                                 stereo_dims=f"{int(volume.get('dims', 2))}D")
+        pivot_objs = self._objects(pivots, "stereo pivots", "EMPTY") if pivots.get("objects") or \
+            pivots.get("collection") else []
+        return self.io.stereo_scene(self._object(room["object"], "stereo room"),
+                                    self._object(volume["object"], "stereo volume"), pivot_objs, settings)
 
     def detectable_objects(self, spec):
         fn = getattr(self.io, "detectable_objects", None)

@@ -251,11 +251,11 @@ def run_detectability(args, raw, command, scene=None) -> int:
     return 0
 
 
-def run_stereo(args, raw, command) -> int:
+def run_stereo(args, raw, command, scene=None) -> int:
     from . import stereo_jobs
 
     t0 = time.perf_counter()
-    job = stereo_jobs.load_stereo_job(raw, Path(args.job), require=command)
+    job = stereo_jobs.load_stereo_job(raw, Path(args.job), require=command, scene=scene)
     x, res, record = stereo_jobs.run(job, command, quiet=args.quiet)
     data = res.to_json()
     report = {"camnet": outputs.core.__version__, "command": command, "method": "stereo", "problem": job.kind,
@@ -294,7 +294,7 @@ def run_evaluate(args, scene=None, extra_writers=()) -> int:
     if method == "detectability":
         return run_detectability(args, raw, "evaluate", scene)
     if method == "stereo":
-        return run_stereo(args, raw, "evaluate")
+        return run_stereo(args, raw, "evaluate", scene)
     job = jobs.load_job_dict(raw, Path(args.job), require="evaluate", scene=scene)
     outcome = evaluate(job)
     write(outcome, args.out, extra_writers=extra_writers)
@@ -311,7 +311,7 @@ def run_optimise(args, scene=None, extra_writers=()) -> int:
     if method == "detectability":
         return run_detectability(args, raw, "optimise", scene)
     if method == "stereo":
-        return run_stereo(args, raw, "optimise")
+        return run_stereo(args, raw, "optimise", scene)
     job = jobs.load_job_dict(raw, Path(args.job), require="optimise", scene=scene)
     outcome = optimise(job, seed=args.seed, quiet=args.quiet)
     write(outcome, args.out, plots=not args.no_plots, extra_writers=extra_writers)

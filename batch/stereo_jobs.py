@@ -4,9 +4,11 @@
 
     {"method": "stereo", "problem": "heterogeneous" | "homogeneous" | "baseline",
      "setup": "paper",                                   # the §5 room, zone and pivots; or give them:
-     "room": {"bounds": [[0, 4], [0, 2.5], [1.0, 2.2]]},
+     "room": {"bounds": [[0, 4], [0, 2.5], [1.0, 2.2]]},     # or, in Blender: {"object": "Room", "heights": [1, 2.2]}
      "volume": {"vertices": [[1, 0.75], [3, 0.75], [3, 1.75], [1, 1.75]], "step": 0.1, "dims": 2, "height": 1.0},
      "pivots": [{"position": [1.5, 1.25], "radii": [0.25], "requirements": [500, 150]}],
+                                      # in Blender: "volume": {"object": "Activity zone", "step": 0.1, "dims": 2},
+                                      #             "pivots": {"collection": "Pivots"} (empties with properties)
      "rig": {"baseline": 0.12, "focal_px": 500, "resolution": [640, 480], "depth_min": 0.5, "depth_max": 4.0,
              "sigma_disparity": 0.5},
      "count": 4, "optimiser": {"name": "default", "seed": 0, "max_evaluations": 12000},
@@ -41,8 +43,14 @@ class StereoJob:
     refine_evaluations: int
 
 
-def _scene(raw):
+def _scene(raw, scene=None):
     from core import stereo as st
+
+    if isinstance(raw.get("room"), dict) and "object" in raw["room"]:
+        if scene is None:
+            from .jobs import NEEDS_BLENDER
+            raise InputError(f"stereo room from a scene object {NEEDS_BLENDER}")
+        return scene.stereo_scene(raw)
 
     if raw.get("setup") is not None:
         if raw["setup"] != "paper":
@@ -82,14 +90,14 @@ def _rig(spec: dict):
     return st.StereoRig(**{k: (tuple(v) if k == "resolution" else v) for k, v in spec.items()})
 
 
-def load_stereo_job(raw: dict, path: Path, require: str | None = None) -> StereoJob:
+def load_stereo_job(raw: dict, path: Path, require: str | None = None, scene=None) -> StereoJob:
     from core import stereo as st
 
     _check_keys(raw, TOP_KEYS, f"job file {path}")
     kind = raw.get("problem", "heterogeneous")
     if kind not in PROBLEMS:
         raise InputError(f"stereo problem must be one of {', '.join(PROBLEMS)}, got {json.dumps(kind)}")
-    scene = _scene(raw)
+    stereo = _scene(raw, scene)
     rig = _rig(raw.get("rig", {}))
     if "rigs" in raw:
         if not isinstance(raw["rigs"], list) or not raw["rigs"]:
@@ -99,7 +107,7 @@ def load_stereo_job(raw: dict, path: Path, require: str | None = None) -> Stereo
         count = _number(raw.get("count", 4), "count", integer=True)
         if count < 1:
             raise InputError(f"count (number of stereo rigs) must be at least 1, got {count}")
-    problem = (st.HomogeneousProblem if kind == "homogeneous" else st.HeterogeneousProblem)(scene, rig, count)
+    problem = (st.HomogeneousProblem if kind == "homogeneous" else st.HeterogeneousProblem)(stereo, rig, count)
     opt = raw.get("optimiser", {})
     if not isinstance(opt, dict):
         raise InputError("stereo \"optimiser\" must be a JSON object")

@@ -98,7 +98,7 @@ def run_case(command, job, job_path, out_dir, scene=None) -> str:
         if method == "detectability":
             cli.run_detectability(args, job, command, scene)
         elif method == "stereo":
-            cli.run_stereo(args, job, command)
+            cli.run_stereo(args, job, command, scene)
         else:
             loaded = jobs.load_job_dict(job, Path(job_path), require=command, scene=scene)
             outcome = cli.evaluate(loaded) if command == "evaluate" else cli.optimise(loaded, quiet=True)
@@ -203,7 +203,7 @@ def _validate(job, job_path, command, scene):
     if method == "detectability":
         detect_jobs.load_detect_job(job, Path(job_path), require=command, scene=scene)
     elif method == "stereo":
-        stereo_jobs.load_stereo_job(job, Path(job_path), require=command)
+        stereo_jobs.load_stereo_job(job, Path(job_path), require=command, scene=scene)
     elif method == "accuracy":
         jobs.load_job_dict(job, Path(job_path), require=None, scene=scene)
     else:

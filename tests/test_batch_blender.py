@@ -154,3 +154,30 @@ def test_sweep_over_a_scene_serial_parallel_and_in_blender(tmp_path):
         assert inside.count(",done,") == 2  # the same cases; numbers equal up to numpy 1.24 vs 1.26 rounding
         p = blender(SCENES / "plane4.blend", ["sweep", str(sweep), "--out", str(tmp_path / "j"), "--jobs", "2"])
         assert p.returncode == 2 and "one after the other" in p.stderr
+
+
+def test_method_scenes_through_the_scene(tmp_path):
+    """markers.blend (detectability) and room.blend (stereo) run from their scene objects, and give what the
+    same set-ups give without Blender."""
+    p = wheel(["optimise", str(SCENES / "markers.optimise.json"), "--scene", str(SCENES / "markers.blend"),
+               "--out", str(tmp_path / "m"), "--quiet"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    d = report(tmp_path / "m")["detectability"]
+    assert d["feasible"] and d["n_cameras"] == 2
+    p = wheel(["optimise", str(ROOT / "examples/detectability/optimise.json"), "--out", str(tmp_path / "m0"), "--quiet"])
+    assert p.returncode == 0
+    d0 = report(tmp_path / "m0")["detectability"]
+    assert d0["n_cameras"] == d["n_cameras"] and abs(d0["gamma"] - d["gamma"]) < 0.01
+    p = wheel(["optimise", str(SCENES / "room.optimise.json"), "--scene", str(SCENES / "room.blend"),
+               "--out", str(tmp_path / "r"), "--quiet", "--max-evaluations", "2000", "--no-plots"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    room = report(tmp_path / "r")
+    paper = json.loads((ROOT / "examples/stereo/heterogeneous.json").read_text())
+    paper["refine_evaluations"] = json.loads((SCENES / "room.optimise.json").read_text())["refine_evaluations"]
+    (tmp_path / "paper.json").write_text(json.dumps(paper))
+    p = wheel(["optimise", str(tmp_path / "paper.json"), "--out", str(tmp_path / "r0"), "--quiet",
+               "--max-evaluations", "2000", "--no-plots"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert len(room["stereo"]["rigs"]) == 4
+    # the room read from room.blend is the paper's set-up: the same search finds the same network
+    assert room["stereo"]["objective"] == pytest.approx(report(tmp_path / "r0")["stereo"]["objective"], rel=1e-6)
