@@ -15,7 +15,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -134,22 +133,7 @@ class SceneAdapter:
 
     def triangles(self, objects):
         """World-space triangles (vertices, triangles) of mesh objects (modifiers not applied)."""
-        verts, tris, offset = [], [], 0
-        for obj in objects:
-            me = obj.data
-            me.calc_loop_triangles()
-            n = len(me.vertices)
-            co = np.empty(3 * n)
-            me.vertices.foreach_get("co", co)
-            m = np.array(obj.matrix_world, dtype=float)
-            verts.append(co.reshape(n, 3) @ m[:3, :3].T + m[:3, 3])
-            t = np.empty(3 * len(me.loop_triangles), dtype=np.int64)
-            me.loop_triangles.foreach_get("vertices", t)
-            tris.append(t.reshape(-1, 3) + offset)
-            offset += n
-        if not verts:
-            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-        return np.vstack(verts), np.vstack(tris)
+        return self.io.mesh_triangles(objects)
 
     def occluder(self, vertices, triangles, ignore_near):
         """Inside Blender, occlusion goes through mathutils.bvhtree (blender_addon/occlusion.py)."""

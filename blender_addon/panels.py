@@ -273,6 +273,7 @@ class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
         layout.use_property_decorate = False
         s = context.scene.camnet
         layout.prop(s, "max_incidence")
+        layout.prop(s, "self_occlusion")
         layout.prop(s, "noise")
         if s.noise == "constant":
             layout.prop(s, "sigma0")

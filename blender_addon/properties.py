@@ -86,6 +86,8 @@ class CAMNET_PG_settings(PropertyGroup):
     # model
     max_incidence: FloatProperty(name="Max incidence (°)", default=_D.max_incidence, soft_min=1.0, soft_max=89.0,
                                  description="A target is seen only under an incidence angle below this")
+    self_occlusion: BoolProperty(name="Self-occlusion", default=_D.self_occlusion,
+                                 description="The target meshes hide targets behind them (ray casting)")
     noise: EnumProperty(
         name="Noise", default=_D.noise,
         items=[("anisotropic", "Anisotropic", "The paper's incidence model, stretched along the imaged normal (eq. 10)"),

@@ -77,6 +77,7 @@ class Settings:
     alpha_max: float = 80.0
     # model
     max_incidence: float = 80.0
+    self_occlusion: bool = True              # the target meshes hide what is behind them (as batch does)
     noise: str = "anisotropic"               # anisotropic | isotropic | constant
     sigma0: float = 0.1
     propagation: str = "gauss-markov"
@@ -419,10 +420,44 @@ def camera_matrix(rotation, center) -> Matrix:
 
 
 # ------------------------------------------------------------------------------------------- model and sphere
-def model_from_settings(settings: Settings, targets: core.Targets) -> core.AccuracyModel:
+def mesh_triangles(objects) -> tuple[np.ndarray, np.ndarray]:
+    """World-space (vertices (V, 3), triangles (F, 3)) of mesh objects, as stored (modifiers not applied)."""
+    verts, tris, offset = [], [], 0
+    for obj in objects:
+        me = obj.data
+        me.calc_loop_triangles()
+        n = len(me.vertices)
+        co = np.empty(3 * n)
+        me.vertices.foreach_get("co", co)
+        m = np.array(obj.matrix_world, dtype=float)
+        verts.append(co.reshape(n, 3) @ m[:3, :3].T + m[:3, 3])
+        t = np.empty(3 * len(me.loop_triangles), dtype=np.int64)
+        me.loop_triangles.foreach_get("vertices", t)
+        tris.append(t.reshape(-1, 3) + offset)
+        offset += n
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    return np.vstack(verts), np.vstack(tris)
+
+
+def occluder_from_objects(objects, targets: core.Targets):
+    """mathutils.bvhtree over the objects' triangles; hits within 1e-6 of the scene's size of a target are
+    ignored (the spec), the scene being the bounding box of the targets and the meshes."""
+    from .occlusion import BVHOccluder
+
+    vertices, triangles = mesh_triangles(objects)
+    if len(triangles) == 0:
+        return None
+    pts = np.vstack([vertices, targets.positions])
+    size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) or 1.0
+    return BVHOccluder(vertices, triangles, 1e-6 * size)
+
+
+def model_from_settings(settings: Settings, targets: core.Targets, target_objects=()) -> core.AccuracyModel:
     noise = core.NoiseModel(settings.noise, settings.sigma0 if settings.noise == "constant" else None)
+    occluder = occluder_from_objects(target_objects, targets) if settings.self_occlusion and target_objects else None
     return core.AccuracyModel(targets, max_incidence=settings.max_incidence, noise=noise,
-                              propagation=settings.propagation, criterion=settings.criterion)
+                              propagation=settings.propagation, criterion=settings.criterion, occluder=occluder)
 
 
 def sphere_from_settings(settings: Settings, targets: core.Targets) -> core.ViewingSphere:
@@ -447,7 +482,7 @@ def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
     meshes, _ = gather_objects(scene, view_layer, settings)
     targets = targets_from_objects(meshes, settings)
     intrinsics, template = intrinsics_from_settings(settings, scene)
-    model = model_from_settings(settings, targets)
+    model = model_from_settings(settings, targets, meshes)
     sphere = sphere_from_settings(settings, targets)
     problem = core.AccuracyProblem(model, sphere, settings.count, intrinsics)
     problem.check_reachable()
@@ -462,7 +497,7 @@ def evaluate_inputs(scene, view_layer, settings: Settings) -> EvaluateInputs:
         raise InputError("Evaluate cameras: no camera selected; select the cameras to judge "
                          "(or take them from a collection)")
     targets = targets_from_objects(meshes, settings)
-    model = model_from_settings(settings, targets)
+    model = model_from_settings(settings, targets, meshes)
     rotation, center, intrinsics = camera_network(cameras, scene)
     return EvaluateInputs(targets, meshes, model, cameras, rotation, center, intrinsics)
 

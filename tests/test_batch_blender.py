@@ -181,3 +181,53 @@ def test_method_scenes_through_the_scene(tmp_path):
     assert len(room["stereo"]["rigs"]) == 4
     # the room read from room.blend is the paper's set-up: the same search finds the same network
     assert room["stereo"]["objective"] == pytest.approx(report(tmp_path / "r0")["stereo"]["objective"], rel=1e-6)
+
+
+def test_self_occlusion_panel_equals_batch_on_suzanne(tmp_path):
+    """A concave head hides its own targets: the add-on's Optimise and batch apply the same occlusion."""
+    job = {"method": "accuracy", "targets": {"objects": ["Suzanne"], "source": {"vertex_group": "targets"}},
+           "template_camera": "Camera", "sphere": {"center": "auto", "radius": 3.0, "alpha_min": 0, "alpha_max": 110},
+           "count": 6, "optimiser": {"name": "mga", "seed": 0, "max_evaluations": 300}}
+    (tmp_path / "job.json").write_text(json.dumps(job))
+    p = wheel(["optimise", str(tmp_path / "job.json"), "--scene", str(SCENES / "suzanne.blend"), "--out",
+               str(tmp_path / "b"), "--quiet", "--no-plots"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    batch_rep = report(tmp_path / "b")
+    script = tmp_path / "op.py"
+    script.write_text(
+        "import sys, json\n"
+        f"sys.path.insert(0, {str(ROOT)!r})\n"
+        "from batch.blender_scene import load_addon\n"
+        "import bpy\n"
+        f"bpy.ops.wm.open_mainfile(filepath={str(SCENES / 'suzanne.blend')!r})\n"
+        "load_addon()\n"
+        "for o in bpy.data.objects: o.select_set(o.name == 'Suzanne')\n"
+        "s = bpy.context.scene.camnet\n"
+        "s.target_source, s.target_points, s.vertex_group = 'SELECTED', 'VERTEX_GROUP', 'targets'\n"
+        "s.count, s.intrinsics_source, s.template_camera = 6, 'TEMPLATE', bpy.data.objects['Camera']\n"
+        "s.radius, s.alpha_min, s.alpha_max = 3.0, 0.0, 110.0\n"
+        "s.optimiser, s.seed, s.max_evaluations = 'mga', 0, 300\n"
+        "views = {}\n"
+        "for occ in (True, False):\n"
+        "    s.self_occlusion = occ\n"
+        "    assert bpy.ops.camnet.optimise() == {'FINISHED'}\n"
+        "    coll = [c for c in bpy.data.collections if c.get('camnet')][0]\n"
+        "    views[occ] = (coll['camnet']['value'], sum(coll['camnet']['views']), coll['camnet']['unobservable'])\n"
+        "print(json.dumps(views))\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=ENV)
+    assert p.returncode == 0, p.stderr[-3000:]
+    views = json.loads(p.stdout.strip().splitlines()[-1])
+    assert views["true"][2] == batch_rep["criterion"]["unobservable"]
+    if batch_rep["criterion"]["value"] is not None:
+        assert views["true"][0] == pytest.approx(batch_rep["criterion"]["value"], rel=1e-9)
+    assert views["true"][1] == sum(t["views"] for t in batch_rep["targets"])
+    # and with the toggle off, both sides agree on the unoccluded answer, which differs
+    job["self_occlusion"] = False
+    (tmp_path / "job.json").write_text(json.dumps(job))
+    p = wheel(["optimise", str(tmp_path / "job.json"), "--scene", str(SCENES / "suzanne.blend"), "--out",
+               str(tmp_path / "f"), "--quiet", "--no-plots"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    free = report(tmp_path / "f")
+    assert views["false"][1] == sum(t["views"] for t in free["targets"])
+    assert views["false"][2] == free["criterion"]["unobservable"]
+    assert (views["true"][1], views["true"][2]) != (views["false"][1], views["false"][2])
