@@ -115,6 +115,7 @@ class SceneAdapter:
             raise self._error("job targets source must be \"vertices\", \"faces\" or {\"vertex_group\": name}")
         objs = self._objects(spec, "job targets", "MESH")
         self.target_objects = objs
+        self.target_settings = kw  # the result's drawing (the sigma map) needs to know where the targets were
         return self.io.targets_from_objects(objs, self.settings(**kw))
 
     def intrinsics(self, name):
@@ -178,7 +179,7 @@ class SceneAdapter:
         """Draw the result as the add-on does (cameras, ellipsoids) and save a copy as result.blend."""
         io = self.io
         job = outcome.job
-        kw = {"ellipsoid_k": job.ellipsoid_k}
+        kw = {"ellipsoid_k": job.ellipsoid_k, **getattr(self, "target_settings", {})}
         if job.ellipsoid_exaggeration is not None:
             kw.update(exaggeration_auto=False, exaggeration=job.ellipsoid_exaggeration)
         run = io.Run(command=outcome.report["command"], settings=self.settings(**kw), targets=job.targets,

@@ -178,6 +178,11 @@ def _draw_result(layout, scene, width=40):
     row("σ median", length(d.get("sigma_max_median")))
     row("unobservable", f"{d.get('unobservable', 0)} of {d.get('targets', 0)}", alert=bool(d.get("unobservable")))
     row("views", f"{d.get('views_min', 0)}–{d.get('views_max', 0)}, median {d.get('views_median', 0):g}")
+    weak = list(d.get("weak_targets", []))
+    if weak:
+        weak_box = col.column(align=True)
+        weak_box.alert = True
+        _wrapped(weak_box, scene_io.weak_targets_text(weak), width - 4, icon="ERROR")
     cams = d.get("cameras", [])
     if d.get("command") == "optimise":
         o = d.get("optimiser", {})
@@ -274,6 +279,7 @@ class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
         s = context.scene.camnet
         layout.prop(s, "max_incidence")
         layout.prop(s, "self_occlusion")
+        layout.prop(s, "occluder_collection")
         layout.prop(s, "noise")
         if s.noise == "constant":
             layout.prop(s, "sigma0")

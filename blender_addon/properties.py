@@ -88,6 +88,9 @@ class CAMNET_PG_settings(PropertyGroup):
                                  description="A target is seen only under an incidence angle below this")
     self_occlusion: BoolProperty(name="Self-occlusion", default=_D.self_occlusion,
                                  description="The target meshes hide targets behind them (ray casting)")
+    occluder_collection: PointerProperty(name="Occluders", type=bpy.types.Collection, poll=_is_not_result,
+                                         description="A collection whose meshes also hide targets behind them "
+                                                     "(walls, fixtures); empty = none")
     noise: EnumProperty(
         name="Noise", default=_D.noise,
         items=[("anisotropic", "Anisotropic", "The paper's incidence model, stretched along the imaged normal (eq. 10)"),
@@ -235,7 +238,7 @@ class CAMNET_PG_result(PropertyGroup):
 
 # ----------------------------------------------------------------------------------------- settings ↔ operators
 _ID_POINTERS = {"target_collection", "template_camera", "camera_collection", "center_object", "det_collection",
-                "det_station", "stereo_room", "stereo_volume", "stereo_pivots"}
+                "det_station", "stereo_room", "stereo_volume", "stereo_pivots", "occluder_collection"}
 _LIMITS = {"min", "max", "update", "poll", "get", "set", "type"}
 
 

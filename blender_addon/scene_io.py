@@ -36,6 +36,11 @@ RESULT_NAME = "camnet result"
 NUMBERS_KEY = "camnet"          # collection[NUMBERS_KEY]: the result's numbers (ID properties, doubles)
 COLOUR_BINS = 16                # materials of the sigma colour scale
 SPHERE_SEGMENTS, SPHERE_RINGS = 16, 8
+SIGMA_MAP_ATTRIBUTE = "camnet sigma"    # the colour attribute of a sigma map (a copy of a target mesh)
+SIGMA_MAP_PROPERTY = "camnet_sigma_map"  # on a sigma-map object: the name of the target object it copies
+UNOBSERVABLE_COLOUR = (1.0, 0.0, 1.0)    # magenta: a target fewer than two cameras triangulate
+NOT_TARGET_COLOUR = (0.5, 0.5, 0.5)      # grey: a vertex that is not a target (outside the vertex group)
+WEAK_VIEWS = 2                           # targets seen by fewer cameras are listed as weak
 # blue (best) → cyan → green → yellow → red (worst), linear RGB
 COLOUR_STOPS = ((0.0, (0.02, 0.10, 0.85)), (0.25, (0.00, 0.55, 0.80)), (0.5, (0.10, 0.70, 0.10)),
                 (0.75, (0.95, 0.75, 0.00)), (1.0, (0.85, 0.05, 0.02)))
@@ -78,6 +83,7 @@ class Settings:
     # model
     max_incidence: float = 80.0
     self_occlusion: bool = True              # the target meshes hide what is behind them (as batch does)
+    occluder_collection: str = ""            # a collection whose meshes also hide targets ("" = none)
     noise: str = "anisotropic"               # anisotropic | isotropic | constant
     sigma0: float = 0.1
     propagation: str = "gauss-markov"
@@ -333,6 +339,17 @@ def targets_from_objects(objects, settings: Settings) -> core.Targets:
     return core.Targets.from_arrays(np.concatenate(positions), np.concatenate(normals), source="Targets")
 
 
+def target_elements(obj, settings: Settings) -> tuple[str, np.ndarray]:
+    """("face" | "vertex", indices): which faces or vertices of ``obj``'s mesh hold its targets, in the order
+    targets_from_objects reads them."""
+    mesh = obj.data
+    if settings.target_points == "FACES":
+        return "face", np.arange(len(mesh.polygons))
+    if settings.target_points == "VERTEX_GROUP":
+        return "vertex", np.flatnonzero(_group_mask(obj, settings.vertex_group))
+    return "vertex", np.arange(len(mesh.vertices))
+
+
 def count_targets(scene, view_layer, settings: Settings) -> tuple[int, int, int]:
     """(targets, meshes, selected cameras) the settings give, without building the targets (for the panel).
 
@@ -453,9 +470,25 @@ def occluder_from_objects(objects, targets: core.Targets):
     return BVHOccluder(vertices, triangles, 1e-6 * size)
 
 
+def occluder_objects(settings: Settings, target_objects=()) -> list:
+    """The meshes that hide targets: the target meshes (with self-occlusion on) and every mesh of the occluder
+    collection (camnet's own result objects left out).  Raises InputError for a missing or mesh-less
+    collection."""
+    objects = list(target_objects) if settings.self_occlusion else []
+    if settings.occluder_collection:
+        coll = _collection(settings.occluder_collection, "Occluders")
+        extra = [o for o in coll.all_objects if o.type == "MESH" and o not in objects
+                 and not any(c.camnet_result.is_result for c in o.users_collection)]
+        if not extra and not any(o.type == "MESH" for o in coll.all_objects):
+            raise InputError(f"Occluders: collection '{coll.name}' holds no mesh object")
+        objects += extra
+    return objects
+
+
 def model_from_settings(settings: Settings, targets: core.Targets, target_objects=()) -> core.AccuracyModel:
     noise = core.NoiseModel(settings.noise, settings.sigma0 if settings.noise == "constant" else None)
-    occluder = occluder_from_objects(target_objects, targets) if settings.self_occlusion and target_objects else None
+    hiding = occluder_objects(settings, target_objects)
+    occluder = occluder_from_objects(hiding, targets) if hiding else None
     return core.AccuracyModel(targets, max_incidence=settings.max_incidence, noise=noise,
                               propagation=settings.propagation, criterion=settings.criterion, occluder=occluder)
 
@@ -641,6 +674,10 @@ def numbers(run: Run, ell: core.Ellipsoids, colour_range) -> dict:
         "target_objects": [o.name for o in run.target_objects], "target_points": s.target_points,
         "sigma_max": r.sigma_max.tolist(), "views": r.views.astype(int).tolist(),
         "target_criterion": r.target_criterion.tolist(),
+        # targets fewer than WEAK_VIEWS cameras see (indices into sigma_max / views; the ellipsoids and markers
+        # are numbered from 1, so target i is "camnet ellipsoid" i + 1)
+        "weak_targets": np.flatnonzero(r.views < WEAK_VIEWS).astype(int).tolist(),
+        "weak_count": int((r.views < WEAK_VIEWS).sum()),
     }
     if run.command == "optimise":
         k = run.intrinsics
@@ -797,6 +834,7 @@ def write_result(scene, run: Run):
             obj["camnet_target"] = int(j + 1)
             obj["camnet_views"] = int(result.views[j])
             _link(coll, owned, obj)
+        _add_sigma_maps(coll, owned, created, run, (low, high))
         coll[NUMBERS_KEY] = numbers(run, ell, (low, high))
         owned.k = ell.k
         owned.exaggeration = ell.exaggeration
@@ -812,6 +850,113 @@ def _colour_materials(owned, created, prefix: str = "camnet sigma") -> list:
         owned.materials.add().material = mat
         mats.append(mat)
     return mats
+
+
+def _mesh_copy(name: str, source):
+    """A new mesh with the vertices and faces of ``source`` (same indices; the source is only read)."""
+    nv, nl, npoly = len(source.vertices), len(source.loops), len(source.polygons)
+    co = np.empty(3 * nv)
+    source.vertices.foreach_get("co", co)
+    loop_vertex = np.empty(nl, dtype=np.int32)
+    source.loops.foreach_get("vertex_index", loop_vertex)
+    loop_start, loop_total = np.empty(npoly, dtype=np.int32), np.empty(npoly, dtype=np.int32)
+    source.polygons.foreach_get("loop_start", loop_start)
+    source.polygons.foreach_get("loop_total", loop_total)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(nv)
+    mesh.vertices.foreach_set("co", co)
+    mesh.loops.add(nl)
+    mesh.loops.foreach_set("vertex_index", loop_vertex)
+    mesh.polygons.add(npoly)
+    mesh.polygons.foreach_set("loop_start", loop_start)
+    if bpy.app.version < (4, 0, 0):
+        mesh.polygons.foreach_set("loop_total", loop_total)
+    mesh.update(calc_edges=True)
+    return mesh
+
+
+def _sigma_map_material(name: str):
+    """Shows the sigma map's colour attribute: an Attribute node into the base colour (EEVEE, Cycles); in
+    Workbench choose Viewport Shading > Color > Attribute."""
+    mat = _colour_material(name, NOT_TARGET_COLOUR)
+    tree = mat.node_tree
+    bsdf = next((n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"), None) if tree else None
+    if bsdf is not None:
+        attr = tree.nodes.new("ShaderNodeAttribute")
+        attr.attribute_name = SIGMA_MAP_ATTRIBUTE
+        attr.location = (bsdf.location[0] - 250, bsdf.location[1])
+        tree.links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    return mat
+
+
+def sigma_colours(result, low: float, high: float) -> np.ndarray:
+    """(N, 3) linear RGB of each target: the ellipsoids' scale over [low, high]; unobservable ones magenta."""
+    span = high - low
+    t = (result.sigma_max - low) / span if span > 0 else np.zeros(len(result.sigma_max))
+    colours = colour_ramp(np.where(result.observable, t, 0.0))
+    colours[~result.observable] = UNOBSERVABLE_COLOUR
+    return colours
+
+
+def _targets_settings(objects, run: Run):
+    """The run's settings with the target points that give exactly the run's targets from ``objects`` (batch
+    jobs choose vertices or faces in the job, not in the settings); None when none does (no sigma map then)."""
+    if not objects:
+        return None
+    for s in (run.settings, replace(run.settings, target_points="VERTICES"), replace(run.settings, target_points="FACES")):
+        try:
+            t = targets_from_objects(objects, s)
+        except InputError:
+            continue
+        if len(t) == len(run.targets) and np.allclose(t.positions, run.targets.positions, rtol=0.0,
+                                                      atol=1e-9 * max(run.targets.scene_size, 1e-300)):
+            return s
+    return None
+
+
+def _add_sigma_maps(coll, owned, created, run: Run, colour_range) -> None:
+    """For each target object, a copy of its mesh (same world transform) coloured by its targets' sigma: face
+    corners for face targets, vertices for vertex targets (other vertices grey).  The user's mesh is only read."""
+    objects = [o for o in run.target_objects if _alive(o) and o.type == "MESH"]
+    settings = _targets_settings(objects, run)
+    if settings is None:
+        return
+    colours = sigma_colours(run.result, *colour_range)
+    mat = created.add(_sigma_map_material("camnet sigma map"))
+    owned.materials.add().material = mat
+    start = 0
+    for obj in objects:
+        kind, index = target_elements(obj, settings)
+        mine = colours[start:start + len(index)]
+        start += len(index)
+        mesh = created.add(_mesh_copy(f"{obj.name} sigma map", obj.data))
+        owned.meshes.add().mesh = mesh
+        if kind == "face":
+            attr = mesh.color_attributes.new(SIGMA_MAP_ATTRIBUTE, "FLOAT_COLOR", "CORNER")
+            loop_start = np.empty(len(mesh.polygons), dtype=np.int64)
+            loop_total = np.empty(len(mesh.polygons), dtype=np.int64)
+            mesh.polygons.foreach_get("loop_start", loop_start)
+            mesh.polygons.foreach_get("loop_total", loop_total)
+            rgb = np.tile(NOT_TARGET_COLOUR, (len(mesh.loops), 1))
+            per_face = loop_total[index]
+            first = np.repeat(loop_start[index], per_face)                  # each corner's face's first loop
+            within = np.arange(per_face.sum()) - np.repeat(np.cumsum(per_face) - per_face, per_face)
+            rgb[first + within] = np.repeat(mine, per_face, axis=0)
+        else:
+            attr = mesh.color_attributes.new(SIGMA_MAP_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+            rgb = np.tile(NOT_TARGET_COLOUR, (len(mesh.vertices), 1))
+            rgb[index] = mine
+        rgba = np.c_[rgb, np.ones(len(rgb))]
+        attr.data.foreach_set("color", rgba.astype(np.float32).ravel())
+        if hasattr(mesh.color_attributes, "active_color"):
+            mesh.color_attributes.active_color = attr
+        if hasattr(mesh.color_attributes, "render_color_index"):
+            mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
+        mesh.materials.append(mat)
+        copy = created.add(bpy.data.objects.new(f"{obj.name} sigma map", mesh))
+        copy.matrix_world = obj.matrix_world.copy()
+        copy[SIGMA_MAP_PROPERTY] = obj.name
+        _link(coll, owned, copy)
 
 
 def _owns(coll, obj) -> bool:
@@ -873,6 +1018,15 @@ def format_length(value: float, system: str = "METRIC", scale_length: float = 1.
     if a < 1.0:
         return f"{metres * 1e3:.3g} mm"
     return f"{metres:.4g} m"
+
+
+def weak_targets_text(weak, shown: int = 8) -> str:
+    """'3 targets seen by < 2 cameras: 12, 13, 40' for the panel; target numbers as in the ellipsoids' names
+    (index + 1), the first ``shown`` of them."""
+    weak = [int(i) for i in weak]
+    head = ", ".join(str(i + 1) for i in weak[:shown]) + (", …" if len(weak) > shown else "")
+    noun = "target" if len(weak) == 1 else "targets"
+    return f"{len(weak)} {noun} seen by < {WEAK_VIEWS} cameras: {head}"
 
 
 def scene_length(value: float, scene) -> str:

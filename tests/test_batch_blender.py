@@ -55,13 +55,14 @@ def test_result_blend_holds_the_result(wheel_plane4, tmp_path):
         f"bpy.ops.wm.open_mainfile(filepath={str(wheel_plane4 / 'result.blend')!r})\n"
         "coll = [c for c in bpy.data.collections if c.get('camnet')][0]\n"
         "cams = [o for o in coll.all_objects if o.type == 'CAMERA']\n"
-        "ells = [o for o in coll.all_objects if o.type == 'MESH']\n"
-        "print(json.dumps({'cams': len(cams), 'ells': len(ells), 'value': coll['camnet']['value'],"
+        "ells = [o for o in coll.all_objects if o.type == 'MESH' and 'camnet_sigma_map' not in o]\n"
+        "maps = [o['camnet_sigma_map'] for o in coll.all_objects if 'camnet_sigma_map' in o]\n"
+        "print(json.dumps({'cams': len(cams), 'ells': len(ells), 'maps': maps, 'value': coll['camnet']['value'],"
         " 'user': sorted(o.name for o in bpy.data.objects if o.users_collection and coll not in o.users_collection)}))\n")
     p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     got = json.loads(p.stdout.strip().splitlines()[-1])
-    assert got["cams"] == 4 and got["ells"] == 25
+    assert got["cams"] == 4 and got["ells"] == 25 and got["maps"] == ["Plate"]   # the target mesh's sigma map
     assert got["value"] == pytest.approx(report(wheel_plane4)["criterion"]["value"], rel=1e-12)
     assert {"Camera", "Plate", "Rig.1", "Sun"} <= set(got["user"])  # the user's objects are all still there
 

@@ -97,8 +97,20 @@ def numbers(ctx):
 
 def result_parts(coll):
     cams = [o for o in coll.objects if o.type == "CAMERA"]
-    ells = [o for o in coll.objects if o.type == "MESH"]
+    ells = [o for o in coll.objects if o.type == "MESH" and "camnet_sigma_map" not in o]
     return cams, ells
+
+
+def sigma_maps(coll):
+    return [o for o in coll.objects if "camnet_sigma_map" in o]
+
+
+def mesh_state(mesh):
+    """What a run must not change on a user's mesh: its attributes, geometry and colour layers."""
+    co = np.empty(3 * len(mesh.vertices))
+    mesh.vertices.foreach_get("co", co)
+    return (sorted(a.name for a in mesh.attributes), len(mesh.color_attributes), len(getattr(mesh, "vertex_colors", ())),
+            co.tolist(), len(mesh.polygons), [m.name if m else None for m in mesh.materials])
 
 
 def snapshot():
@@ -276,11 +288,12 @@ def check_rerun_replaces(ctx):
     cams, ells = result_parts(results[0])
     assert len(cams) == 3 and len(ells) == 25
     data = snapshot()["data"]
-    # exactly one camera datablock, one sphere mesh, 16 materials more than before any run
+    # exactly one camera datablock, one sphere mesh and one sigma-map mesh, 16 + 1 materials more than before
     assert len(data["cameras"]) == len(base["cameras"]) + 1
-    assert len(data["meshes"]) == len(base["meshes"]) + 1
-    assert len(data["materials"]) == len(base["materials"]) + 16
-    assert len(data["objects"]) == len(base["objects"]) + 3 + 25
+    assert len(data["meshes"]) == len(base["meshes"]) + 2 and "grid sigma map" in data["meshes"]
+    assert len(data["materials"]) == len(base["materials"]) + 16 + 1
+    assert len(data["objects"]) == len(base["objects"]) + 3 + 25 + 1
+    assert [o.name for o in sigma_maps(results[0])] == ["grid sigma map"]
     assert sorted(numbers(ctx)["cameras"]) == sorted(o.name for o in cams) == ["camnet camera 1", "camnet camera 2",
                                                                              "camnet camera 3"]
     assert first  # the first result existed
@@ -556,7 +569,12 @@ def check_unobservable_markers(ctx):
     assert not d["feasible"] and d["unobservable"] == 25 and math.isinf(d["value"])
     coll = result(ctx)
     assert len([o for o in coll.objects if o.type == "EMPTY"]) == 25
-    assert not [o for o in coll.objects if o.type == "MESH"]
+    assert not result_parts(coll)[1], "an ellipsoid for an unobservable target"
+    # the sigma map is all magenta, and every target is listed as weak
+    got = np.empty(4 * 25)
+    sigma_maps(coll)[0].data.color_attributes["camnet sigma"].data.foreach_get("color", got)
+    assert np.abs(got.reshape(-1, 4)[:, :3] - (1.0, 0.0, 1.0)).max() < 1e-6
+    assert d["weak_targets"] == list(range(25)) and d["weak_count"] == 25
 
 
 def check_without_scipy(ctx):
@@ -1029,10 +1047,160 @@ def check_stereo_bad_inputs(ctx):
     expect_error(bpy.ops.camnet.evaluate, "Evaluate judges accuracy networks only")
 
 
+def check_sigma_map_and_weak_targets(ctx):
+    """Evaluate paints a copy of the target mesh with sigma (the ellipsoids' scale; unobservable targets
+    magenta) and lists the targets fewer than 2 cameras see: exactly core's; the user's mesh is untouched."""
+    plane, cam = worked_scene()
+    sio = ctx.scene_io
+    wide = place_user_cameras(ctx, WORKED_CLASSIC[:1], prefix="wide cam")
+    narrow = place_user_cameras(ctx, WORKED_CLASSIC[1:3], prefix="narrow cam")
+    for o in narrow:
+        o.data.lens = 150.0                   # sees only the middle of the plane
+    users = wide + narrow
+    for o in users:
+        o.select_set(True)
+    before = mesh_state(plane.data)
+    assert bpy.ops.camnet.evaluate() == {"FINISHED"}
+    coll = result(ctx)
+    d = numbers(ctx)
+    rot, center, intr = sio.camera_network(users, scene())
+    targets, model = core_model(ctx)
+    ref = model.evaluate_network(rot, center, intr)
+    weak = np.flatnonzero(ref.views < 2).tolist()
+    assert 0 < len(weak) < 25 and (~ref.observable).any() and ref.observable.any(), ref.views
+    assert d["weak_targets"] == weak and d["weak_count"] == len(weak)
+    text = sio.weak_targets_text(d["weak_targets"], shown=3)
+    assert text.startswith(f"{len(weak)} targets seen by < 2 cameras: {weak[0] + 1}, {weak[1] + 1}, {weak[2] + 1}"), text
+    # the sigma map: one copy, its own mesh, at the plane's transform, one colour per target
+    maps = sigma_maps(coll)
+    assert [m.name for m in maps] == ["grid sigma map"] and maps[0].data is not plane.data
+    assert [list(r) for r in maps[0].matrix_world] == [list(r) for r in plane.matrix_world]
+    attr = maps[0].data.color_attributes["camnet sigma"]
+    assert attr.domain == "POINT"
+    got = np.empty(4 * len(attr.data))
+    attr.data.foreach_get("color", got)
+    got = got.reshape(-1, 4)[:, :3]
+    low, high = d["colour_low"], d["colour_high"]
+    seen = np.flatnonzero(ref.observable)
+    assert high > low
+    for j in (seen[0], seen[-1], int(seen[np.argmax(ref.sigma_max[seen])]), int(seen[np.argmin(ref.sigma_max[seen])])):
+        expected = sio.colour_ramp((ref.sigma_max[j] - low) / (high - low))
+        assert np.abs(got[j] - expected).max() < 1e-6, (j, got[j], expected)
+    assert np.abs(got[int(seen[np.argmax(ref.sigma_max[seen])])] - sio.colour_ramp(1.0)).max() < 1e-6
+    for j in np.flatnonzero(~ref.observable):
+        assert np.abs(got[j] - (1.0, 0.0, 1.0)).max() < 1e-6
+    # the same colour as the target's ellipsoid (Workbench object colour)
+    ell = next(o for o in coll.objects if o.get("camnet_target") == seen[0] + 1 and o.type == "MESH")
+    assert np.abs(np.array(ell.color[:3]) - got[seen[0]]).max() < 1e-6
+    assert mesh_state(plane.data) == before, "the user's mesh changed"
+    # face targets: the corners of face i carry target i's colour
+    assert bpy.ops.camnet.evaluate(target_points="FACES") == {"FINISHED"}
+    coll = result(ctx)
+    d = numbers(ctx)
+    maps = sigma_maps(coll)
+    assert [m.name for m in maps] == ["grid sigma map"], [m.name for m in bpy.data.objects]
+    attr = maps[0].data.color_attributes["camnet sigma"]
+    assert attr.domain == "CORNER" and len(attr.data) == len(plane.data.loops)
+    got = np.empty(4 * len(attr.data))
+    attr.data.foreach_get("color", got)
+    got = got.reshape(-1, 4)[:, :3]
+    colours = sio.sigma_colours(_FaceResult(d), d["colour_low"], d["colour_high"])
+    for f, poly in enumerate(maps[0].data.polygons):
+        for li in poly.loop_indices:
+            assert np.abs(got[li] - colours[f]).max() < 1e-6
+    assert mesh_state(plane.data) == before
+    # clearing removes the copy and its mesh; the user's mesh stays
+    copy_mesh = maps[0].data.name
+    assert bpy.ops.camnet.clear() == {"FINISHED"}
+    assert not [o for o in bpy.data.objects if "camnet_sigma_map" in o]
+    assert copy_mesh not in bpy.data.meshes and "camnet sigma map" not in bpy.data.materials
+    assert plane.name in bpy.data.objects and mesh_state(plane.data) == before
+    return {"weak": weak}
+
+
+class _FaceResult:
+    """sigma_max / observable of stored numbers, for scene_io.sigma_colours."""
+
+    def __init__(self, d):
+        self.sigma_max = np.array(d["sigma_max"], dtype=float)
+        self.observable = np.isfinite(self.sigma_max)
+
+
+def check_vertex_group_sigma_map(ctx):
+    """Vertex-group targets colour their vertices; the other vertices are grey."""
+    plane, cam = worked_scene()
+    group = plane.vertex_groups.new(name="some")
+    group.add(list(range(0, 25, 2)), 1.0, "REPLACE")
+    users = place_user_cameras(ctx, WORKED_CLASSIC)
+    for o in users:
+        o.select_set(True)
+    before = mesh_state(plane.data)
+    assert bpy.ops.camnet.evaluate(target_points="VERTEX_GROUP", vertex_group="some") == {"FINISHED"}
+    d = numbers(ctx)
+    m = sigma_maps(result(ctx))[0]
+    got = np.empty(4 * 25)
+    m.data.color_attributes["camnet sigma"].data.foreach_get("color", got)
+    got = got.reshape(-1, 4)[:, :3]
+    colours = ctx.scene_io.sigma_colours(_FaceResult(d), d["colour_low"], d["colour_high"])
+    assert np.abs(got[0::2] - colours).max() < 1e-6
+    assert np.abs(got[1::2] - 0.5).max() < 1e-6
+    assert mesh_state(plane.data) == before
+
+
+def check_occluder_collection(ctx):
+    """A box in an occluder collection between a camera and some targets takes those views away: the views
+    are core's with a MeshOccluder over the plane's and the box's triangles; a missing collection is an error."""
+    plane, cam = worked_scene()
+    sio = ctx.scene_io
+    users = place_user_cameras(ctx, WORKED_CLASSIC)
+    for o in users:
+        o.select_set(True)
+    # a box between camera 1 and the plane's corner nearest it
+    c1 = np.array(users[0].matrix_world.translation)
+    corner = np.array([0.5 * np.sign(c1[0]), 0.5 * np.sign(c1[1]), 0.0])
+    mid = corner + 0.4 * (c1 - corner)
+    box_me = bpy.data.meshes.new("box")
+    h = 0.12
+    v = [(mid[0] + x * h, mid[1] + y * h, mid[2] + z * h) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    box_me.from_pydata(v, [], faces)
+    box_me.update()
+    box = bpy.data.objects.new("box", box_me)
+    occ = bpy.data.collections.new("Occluders")
+    scene().collection.children.link(occ)
+    occ.objects.link(box)
+    bpy.context.view_layer.update()
+    expect_error(bpy.ops.camnet.evaluate, "Occluders: there is no collection named 'nope'", occluder_collection="nope")
+    scene().collection.children.link(bpy.data.collections.new("Nothing"))
+    expect_error(bpy.ops.camnet.evaluate, "Occluders: collection 'Nothing' holds no mesh object",
+                 occluder_collection="Nothing")
+    assert bpy.ops.camnet.evaluate() == {"FINISHED"}
+    free = numbers(ctx)
+    box_before = mesh_state(box_me)
+    scene().camnet.occluder_collection = occ
+    assert bpy.ops.camnet.evaluate() == {"FINISHED"}
+    d = numbers(ctx)
+    rot, center, intr = sio.camera_network(users, scene())
+    targets, _ = core_model(ctx)
+    vertices, triangles = sio.mesh_triangles([plane, box])
+    pts = np.vstack([vertices, targets.positions])
+    size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    occluder = core_module(ctx, "occlusion").MeshOccluder(vertices, triangles, 1e-6 * size)
+    ref = ctx.core.AccuracyModel(targets, occluder=occluder).evaluate_network(rot, center, intr)
+    assert d["views"] == ref.views.astype(int).tolist()
+    fewer = np.array(d["views"]) < np.array(free["views"])
+    assert fewer.any() and not fewer.all(), (d["views"], free["views"])
+    assert rel(np.array(d["sigma_max"])[ref.observable], ref.sigma_max[ref.observable]) < 1e-9
+    assert mesh_state(box_me) == box_before and box.name in occ.objects
+    assert not sigma_maps(result(ctx)) or all(m["camnet_sigma_map"] == "grid" for m in sigma_maps(result(ctx)))
+    return {"occluded_views": int(np.sum(np.array(free["views"]) - np.array(d["views"])))}
+
+
 CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, check_same_seed_same_result,
           check_rerun_replaces, check_user_objects_untouched, check_evaluate_numbers, check_evaluate_keeps_result_cameras,
           check_undo_one_step, check_saved_blend_keeps_numbers, check_targets_from_mesh, check_operator_keywords,
           check_bad_inputs, check_format_length, check_thousand_ellipsoids, check_unobservable_markers,
           check_detectability_bundled_scene, check_detectability_markers_and_rerun, check_detectability_bad_inputs,
-          check_stereo_bundled_scene, check_stereo_requirements_and_rerun, check_stereo_bad_inputs]
+          check_stereo_bundled_scene, check_stereo_requirements_and_rerun, check_stereo_bad_inputs,
+          check_sigma_map_and_weak_targets, check_vertex_group_sigma_map, check_occluder_collection]
 NO_SCIPY_CHECKS = [check_register_twice, check_core_is_bundled, check_without_scipy]

@@ -180,9 +180,11 @@ def script():
     coll = result_collection()
     check(coll is not None and coll.name == "camnet result", "a result collection was written")
     cams = [o for o in coll.objects if o.type == "CAMERA"]
-    ells = [o for o in coll.objects if o.type == "MESH"]
+    ells = [o for o in coll.objects if o.type == "MESH" and "camnet_sigma_map" not in o]
+    maps = [o for o in coll.objects if "camnet_sigma_map" in o]
     d = coll["camnet"].to_dict()
     check(len(cams) == 4 and len(ells) == 25, "4 cameras and 25 ellipsoids", cameras=len(cams), ellipsoids=len(ells))
+    check(len(maps) == 1, "one sigma map (a coloured copy of the target mesh)", sigma_maps=[o.name for o in maps])
     check(d["feasible"] and d["unobservable"] == 0, "a feasible network", value=d["value"],
           evaluations=d["optimiser"]["evaluations"], generations=d["optimiser"]["generations"])
     check([list(r) for r in cam.matrix_world] == user_cam_matrix, "the user's camera did not move")
