@@ -19,7 +19,7 @@ from core.targets import Targets
 METHODS = ("accuracy", "detectability", "stereo")
 TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
             "propagation", "criterion", "optimiser", "ellipsoids", "name", "occluders", "self_occlusion", "fewest",
-            "robustness", "mounting", "region", "orientation", "aim", "depth_range"}
+            "robustness", "mounting", "region", "orientation", "aim", "depth_range", "standoff"}
 OCCLUDER_KEYS = {"mesh", "objects", "collection"}
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
 NEEDS_BLENDER = ("needs a Blender scene: run it with "
@@ -313,6 +313,7 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
         criterion=raw.get("criterion", "max_variance"),
         occluder=build_occluder(parts, targets, scene),
         depth_range=(tuple(_vector(raw["depth_range"], "depth_range", 2)) if "depth_range" in raw else None),
+        standoff_range=(tuple(_vector(raw["standoff"], "standoff", 2)) if "standoff" in raw else None),
     )
     sphere = parse_sphere(raw["sphere"], targets) if "sphere" in raw else None
     if "region" in raw:

@@ -253,7 +253,8 @@ class AccuracyModel:
 
     def __init__(self, targets: Targets, max_incidence: float = 80.0, noise: NoiseModel | None = None,
                  propagation: str = "gauss-markov", criterion: str = "max_variance",
-                 occluder: Occluder | None = None, depth_range: tuple | None = None):
+                 occluder: Occluder | None = None, depth_range: tuple | None = None,
+                 standoff_range: tuple | None = None):
         if not np.isfinite(max_incidence) or not 0.0 < max_incidence < 90.0:
             raise InputError(f"max_incidence must be an angle in degrees strictly between 0 and 90, got {max_incidence!r}")
         if propagation not in PROPAGATIONS:
@@ -275,6 +276,13 @@ class AccuracyModel:
                 raise InputError(f"depth_range must be [near, far] with 0 ≤ near < far, got {list(depth_range)!r}")
             depth_range = (near, far)
         self.depth_range = depth_range
+        # stand-off: targets count as seen only at distances |X − c| in [min, max] (None: any distance)
+        if standoff_range is not None:
+            lo, hi = (float(v) for v in standoff_range)
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+                raise InputError(f"standoff must be [min, max] with 0 ≤ min < max, got {list(standoff_range)!r}")
+            standoff_range = (lo, hi)
+        self.standoff_range = standoff_range
 
     # ---------------------------------------------------------------- the vectorised core
     def _blocked(self, centers: np.ndarray, target_idx: np.ndarray) -> np.ndarray:
@@ -341,6 +349,9 @@ class AccuracyModel:
         vis, cos_t, iz = geometric_visibility(x, y, z, nx, ny, nz, terms["bounds"], self.cos_max, sc)
         if self.depth_range is not None:
             vis &= (z >= self.depth_range[0]) & (z <= self.depth_range[1])
+        if self.standoff_range is not None:
+            dist = np.sqrt(x * x + y * y + z * z)
+            vis &= (dist >= self.standoff_range[0]) & (dist <= self.standoff_range[1])
         if self.occluder is not None and vis.any():
             p_idx, m_idx, t_idx = np.nonzero(vis)
             blocked = self._blocked(cams.center[p_idx, m_idx], t_idx + t0)

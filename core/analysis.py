@@ -58,7 +58,7 @@ def fewest_cameras(problem: AccuracyProblem, sigma_required: float, n_max: int, 
         raise InputError(f"maximum camera count n* must be a whole number ≥ {max(1, n_min)}, got {n_max!r}")
     m = problem.model
     model = AccuracyModel(m.targets, m.max_incidence, m.noise, m.propagation, "max_eigenvalue", m.occluder,
-                          m.depth_range)
+                          m.depth_range, m.standoff_range)
     out = FewestResult(float(sigma_required), None, None)
     for count in range(int(n_min), int(n_max) + 1):
         sub = replace(problem, model=model, count=count)

@@ -92,3 +92,15 @@ def test_batch_jobs_with_regions(tmp_path):
     job["sphere"] = {"radius": 2}
     (d / "both.json").write_text(json.dumps(job))
     assert main(["optimise", str(d / "both.json"), "--out", str(tmp_path / "both"), "--quiet"]) == 2
+
+
+def test_standoff_limits_visibility():
+    targets = Targets.from_arrays([[0, 0, 0], [0.3, 0, 0]], [[0, 0, 1], [0, 0, 1]])
+    c = np.array([[0.0, 0.0, 2.0]])
+    R = look_at_rotation(c, np.zeros(3))
+    cams = CameraBatch.from_poses(R[None], c[None], WORKED_INTRINSICS)
+    # distances 2.0 and √(4 + 0.09) = 2.022: a stand-off of at most 2.01 m keeps only the first
+    assert AccuracyModel(targets, standoff_range=(0.5, 2.01)).visibility(cams)[0, 0].tolist() == [True, False]
+    assert AccuracyModel(targets, standoff_range=(2.01, 3.0)).visibility(cams)[0, 0].tolist() == [False, True]
+    with pytest.raises(InputError, match="standoff"):
+        AccuracyModel(targets, standoff_range=(3.0, 1.0))
