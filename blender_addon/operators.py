@@ -106,6 +106,13 @@ def _scipy_needed(exc: ImportError, what: str) -> InputError:
 class _SettingsOperator:
     """Shared by Optimise and Evaluate: the settings as (hidden, never remembered) keyword arguments."""
 
+    @classmethod
+    def poll(cls, context):  # shared by Optimise and Evaluate: never while an optimisation runs
+        if Progress.running:
+            cls.poll_message_set("A camnet optimisation is running (Esc cancels it)")
+            return False
+        return context.scene is not None
+
     def settings(self, context) -> scene_io.Settings:
         return properties.settings_from(context.scene, self)
 
@@ -218,13 +225,6 @@ class CAMNET_OT_optimise(_SettingsOperator, Operator):
     bl_idname = "camnet.optimise"
     bl_label = "Optimise"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if Progress.running:
-            cls.poll_message_set("A camnet optimisation is running (Esc cancels it)")
-            return False
-        return context.scene is not None
 
     # ---------------------------------------------------------------- the run
     def _prepare(self, context):
@@ -392,13 +392,6 @@ class CAMNET_OT_evaluate(_SettingsOperator, Operator):
     bl_idname = "camnet.evaluate"
     bl_label = "Evaluate"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if Progress.running:
-            cls.poll_message_set("A camnet optimisation is running (Esc cancels it)")
-            return False
-        return context.scene is not None
 
     def execute(self, context):
         try:

@@ -234,6 +234,16 @@ def _camera_frame_information(iz2, a, b, abab, aniso, weight_n, weight_t, scratc
     return buf.reshape(P, 6 * M, Tb)
 
 
+def _interval(value, name: str, rule: str):
+    """A validated (lo, hi) pair with 0 ≤ lo < hi, or None."""
+    if value is None:
+        return None
+    lo, hi = (float(v) for v in value)
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise InputError(f"{name} must be {rule}, got {list(value)!r}")
+    return lo, hi
+
+
 def _quiet_fp(method):
     """Run under ``np.errstate(divide, invalid = ignore)``: unseen (camera, target) pairs produce inf/nan
     in scratch arrays that masks then discard.  Set once per call, not per block (it costs microseconds)."""
@@ -269,20 +279,10 @@ class AccuracyModel:
         self.criterion = criterion
         self.occluder = occluder
         self._occlusion_cache: dict = {}
-        # focus / depth of field: targets count as seen only at depths z in [near, far] (None: any depth)
-        if depth_range is not None:
-            near, far = (float(v) for v in depth_range)
-            if not (np.isfinite(near) and np.isfinite(far) and 0 <= near < far):
-                raise InputError(f"depth_range must be [near, far] with 0 ≤ near < far, got {list(depth_range)!r}")
-            depth_range = (near, far)
-        self.depth_range = depth_range
-        # stand-off: targets count as seen only at distances |X − c| in [min, max] (None: any distance)
-        if standoff_range is not None:
-            lo, hi = (float(v) for v in standoff_range)
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-                raise InputError(f"standoff must be [min, max] with 0 ≤ min < max, got {list(standoff_range)!r}")
-            standoff_range = (lo, hi)
-        self.standoff_range = standoff_range
+        # focus / depth of field: targets count as seen only at depths z in [near, far]; stand-off: only at
+        # distances |X − c| in [min, max] (None: no limit)
+        self.depth_range = _interval(depth_range, "depth_range", "[near, far] with 0 ≤ near < far")
+        self.standoff_range = _interval(standoff_range, "standoff", "[min, max] with 0 ≤ min < max")
 
     # ---------------------------------------------------------------- the vectorised core
     def _blocked(self, centers: np.ndarray, target_idx: np.ndarray) -> np.ndarray:
