@@ -3,8 +3,10 @@
 :class:`MeshOccluder` implements the occluder seam of :mod:`core.visibility` (``segments_blocked``).  Its
 acceleration exploits what camera networks ask: many segments share an end point (the camera centre).  For
 each shared end point it builds a *cube map* of the scene seen from there: the six faces of a cube around
-the point, each a G x G grid of bins in the face's image plane; every triangle is clipped to the half-space in
-front of a face, projected, and listed in the bins its projected bounding box covers.  A segment then only
+the point, each a G x G grid of bins over the part of the face's image plane the segments point into (their
+footprint); every triangle that can reach a segment (in front of the face, not wholly beyond the farthest
+segment start, its projection meeting the footprint) is clipped to the half-space in front of the face,
+projected, and listed in the bins its projected bounding box covers.  A segment then only
 meets the triangles of the bin its direction falls in, tested exactly (Möller–Trumbore).  The same test runs
 for every candidate, so the answers are those of the brute-force test (:class:`TriangleOccluder`), which is
 used for segments that share no end point.
@@ -35,6 +37,7 @@ class MeshOccluder:
         self.brute = TriangleOccluder(vertices, triangles, ignore_near)
         self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
         self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        self.corners = self.vertices[self.triangles]        # (F, 3 corners, 3): gathered once, read per camera
         self.ignore_near = float(ignore_near)
         self.min_group = int(min_group)
         self.pairs_per_chunk = int(pairs_per_chunk)
@@ -71,66 +74,84 @@ class MeshOccluder:
         d = starts - end                                   # direction from the end point to each start
         axis = np.argmax(np.abs(d), axis=1)                # cube face: major axis and its sign
         face_of = 2 * axis + (d[np.arange(len(d)), axis] < 0)
-        rel = self.vertices - end
-        tri = self.triangles
+        rel = self.corners - end                           # (F, 3, 3) triangle corners seen from the end point
+        eps = 1e-9 * max(1.0, float(np.abs(rel).max()))   # "in front of a face" means z > eps
         for f in range(6):
             sel = np.flatnonzero(face_of == f)
             if len(sel) == 0:
                 continue
             R = _FACES[f]
-            local = rel @ R.T                               # face frame: z along the face's axis
-            seg = d[sel] @ R.T
-            g, lists, starts_csr = self._bin_face(local[tri])
-            if g == 0:
-                continue
+            seg = d[sel] @ R.T                              # face frame: z along the face's axis
             u = seg[:, 0] / seg[:, 2]
             v = seg[:, 1] / seg[:, 2]
-            bx = np.clip(((u + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
-            by = np.clip(((v + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
-            b = by * g + bx
+            # the segments' footprint on the face (their directions' (u, v) box) and their farthest depth:
+            # only triangles reaching into both can block one of them, so the bins cover just the footprint
+            box = (u.min(), u.max(), v.min(), v.max())
+            # triangles wholly behind the end point, or wholly beyond every segment's far end, meet none:
+            # culled on the corners' depths alone before anything else is computed for them
+            zt = (rel.reshape(-1, 3) @ R[2]).reshape(-1, 3)
+            keep = np.flatnonzero((zt.max(axis=1) > eps) & (zt.min(axis=1) <= seg[:, 2].max() * (1 + 1e-9)))
+            if len(keep) == 0:
+                continue
+            g, lists, starts_csr = self._bin_face(keep, (rel[keep].reshape(-1, 3) @ R.T).reshape(-1, 3, 3), box, eps)
+            if g == 0:
+                continue
+            b = self._bin_of(u, v, box, g)
             n_cand = starts_csr[b + 1] - starts_csr[b]
             out[sel] = self._test_candidates(starts[sel], end, b, n_cand, starts_csr, lists)
         return out
 
-    def _bin_face(self, corners: np.ndarray):
-        """Bin the triangles (F, 3 corners, 3) of one cube face; returns (G, triangle ids, CSR starts)."""
-        eps = 1e-9 * max(1.0, float(np.abs(corners).max()))
+    @staticmethod
+    def _bin_of(u, v, box, g: int) -> np.ndarray:
+        """Bin index (row-major, g x g over ``box``) of face-plane points (u, v)."""
+        u0, u1, v0, v1 = box
+        bx = np.clip(((u - u0) * (g / max(u1 - u0, 1e-300))).astype(np.int64), 0, g - 1)
+        by = np.clip(((v - v0) * (g / max(v1 - v0, 1e-300))).astype(np.int64), 0, g - 1)
+        return by * g + bx
+
+    def _bin_face(self, ids: np.ndarray, corners: np.ndarray, box, eps: float):
+        """Bin triangles ``ids`` (their corners (F, 3, 3) in one cube face's frame) over the segments' footprint
+        ``box`` (u0, u1, v0, v1) of that face; returns (G, triangle ids, CSR starts) or (0, None, None)."""
         z = corners[..., 2]
         front = z > eps
-        keep = front.any(axis=1)
-        if not keep.any():
-            return 0, None, None
-        corners, z, front = corners[keep], z[keep], front[keep]
-        ids = np.flatnonzero(keep)
-        # projected bounding box of the triangle clipped to z ≥ eps: its front corners and the points where
-        # its edges cross z = eps
-        with np.errstate(divide="ignore", invalid="ignore"):
-            pu = np.where(front, corners[..., 0] / z, np.nan)
-            pv = np.where(front, corners[..., 1] / z, np.nan)
-            cu, cv = [pu], [pv]
-            for i, j in _EDGES:
-                zi, zj = z[:, i], z[:, j]
-                crosses = front[:, i] != front[:, j]
-                t = (eps - zi) / (zj - zi)
-                p = corners[:, i] + t[:, None] * (corners[:, j] - corners[:, i])
-                cu.append(np.where(crosses, p[:, 0] / eps, np.nan)[:, None])
-                cv.append(np.where(crosses, p[:, 1] / eps, np.nan)[:, None])
-        cu = np.concatenate(cu, axis=1)
-        cv = np.concatenate(cv, axis=1)
-        lo_u, hi_u = np.nanmin(cu, axis=1), np.nanmax(cu, axis=1)
-        lo_v, hi_v = np.nanmin(cv, axis=1), np.nanmax(cv, axis=1)
-        inside = (hi_u >= -1) & (lo_u <= 1) & (hi_v >= -1) & (lo_v <= 1)
-        if not inside.any():
-            return 0, None, None
-        ids, lo_u, hi_u, lo_v, hi_v = ids[inside], lo_u[inside], hi_u[inside], lo_v[inside], hi_v[inside]
+        # projected bounding box of each triangle clipped to z ≥ eps.  Wholly in front (the usual case): the box
+        # of its three projected corners, by elementwise min/max over the corners (reductions over a length-3
+        # axis are slow in numpy).  Straddling z = eps: its front corners and the points where its edges cross.
+        lo_u, hi_u, lo_v, hi_v = (np.empty(len(ids)) for _ in range(4))
+        whole = front.all(axis=1)
+        zw = z[whole]
+        pu, pv = corners[whole, :, 0] / zw, corners[whole, :, 1] / zw
+        lo_u[whole] = np.minimum(np.minimum(pu[:, 0], pu[:, 1]), pu[:, 2])
+        hi_u[whole] = np.maximum(np.maximum(pu[:, 0], pu[:, 1]), pu[:, 2])
+        lo_v[whole] = np.minimum(np.minimum(pv[:, 0], pv[:, 1]), pv[:, 2])
+        hi_v[whole] = np.maximum(np.maximum(pv[:, 0], pv[:, 1]), pv[:, 2])
+        part = ~whole
+        if part.any():
+            cp, zp, fp = corners[part], z[part], front[part]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cu = [np.where(fp, cp[..., 0] / zp, np.nan)]
+                cv = [np.where(fp, cp[..., 1] / zp, np.nan)]
+                for i, j in _EDGES:
+                    zi, zj = zp[:, i], zp[:, j]
+                    crosses = fp[:, i] != fp[:, j]
+                    t = (eps - zi) / (zj - zi)
+                    q = cp[:, i] + t[:, None] * (cp[:, j] - cp[:, i])
+                    cu.append(np.where(crosses, q[:, 0] / eps, np.nan)[:, None])
+                    cv.append(np.where(crosses, q[:, 1] / eps, np.nan)[:, None])
+            cu, cv = np.concatenate(cu, axis=1), np.concatenate(cv, axis=1)
+            lo_u[part], hi_u[part] = np.nanmin(cu, axis=1), np.nanmax(cu, axis=1)
+            lo_v[part], hi_v[part] = np.nanmin(cv, axis=1), np.nanmax(cv, axis=1)
         # pad by rounding: a hit point projects where its ray's direction does, up to a few ulps
         pad_u, pad_v = 1e-9 * (1 + np.abs(lo_u) + np.abs(hi_u)), 1e-9 * (1 + np.abs(lo_v) + np.abs(hi_v))
         lo_u, hi_u, lo_v, hi_v = lo_u - pad_u, hi_u + pad_u, lo_v - pad_v, hi_v + pad_v
+        u0, u1, v0, v1 = box
+        inside = (hi_u >= u0) & (lo_u <= u1) & (hi_v >= v0) & (lo_v <= v1)
+        if not inside.any():
+            return 0, None, None
+        ids, lo_u, hi_u, lo_v, hi_v = ids[inside], lo_u[inside], hi_u[inside], lo_v[inside], hi_v[inside]
         g = int(np.clip(np.sqrt(len(ids) / 2.0), 8, 1024))
-        x0 = np.clip(((lo_u + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
-        x1 = np.clip(((hi_u + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
-        y0 = np.clip(((lo_v + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
-        y1 = np.clip(((hi_v + 1) * 0.5 * g).astype(np.int64), 0, g - 1)
+        x0, y0 = np.divmod(self._bin_of(lo_u, lo_v, box, g), g)[::-1]
+        x1, y1 = np.divmod(self._bin_of(hi_u, hi_v, box, g), g)[::-1]
         # expand every triangle into the bins of its box (a pair list sorted by bin → CSR)
         nx, ny = x1 - x0 + 1, y1 - y0 + 1
         n = nx * ny
@@ -149,8 +170,6 @@ class MeshOccluder:
         total = int(csum[-1]) if len(csum) else 0
         if total == 0:
             return out
-        v = self.vertices
-        tri = self.triangles
         s0 = 0
         while s0 < len(starts):
             # as many segments as fit in one chunk of candidate pairs
@@ -163,9 +182,10 @@ class MeshOccluder:
             cand = lists[starts_csr[b[seg_idx]] + k]
             o = starts[seg_idx]
             dvec = end - o
-            p0 = v[tri[cand, 0]]
-            e1 = v[tri[cand, 1]] - p0
-            e2 = v[tri[cand, 2]] - p0
+            corner = self.corners[cand]
+            p0 = corner[:, 0]
+            e1 = corner[:, 1] - p0
+            e2 = corner[:, 2] - p0
             pvec = np.cross(dvec, e2)
             det = np.einsum("ij,ij->i", pvec, e1)
             with np.errstate(divide="ignore", invalid="ignore"):

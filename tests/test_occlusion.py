@@ -33,6 +33,27 @@ def test_accelerated_equals_brute_force_on_random_segments():
                           slow.segments_blocked(on, np.broadcast_to(cams[0], on.shape)))
 
 
+def test_culling_by_footprint_and_depth_keeps_every_answer():
+    """The bins cover only the segments' footprint and drop triangles beyond the farthest start: check with a
+    small cluster of starts seen from far away, big triangles reaching into the footprint from outside,
+    triangles just beyond the cluster (culled) and some straddling the end points (clipped)."""
+    rng = np.random.default_rng(11)
+    small_v, small_t = _soup(rng, 800)
+    big_c = rng.uniform(-3, 3, (60, 3))
+    big_v = (big_c[:, None, :] + rng.normal(0, 1.5, (60, 3, 3))).reshape(-1, 3)
+    verts = np.vstack([small_v * 0.3, big_v])
+    tris = np.vstack([small_t, np.arange(180).reshape(60, 3) + len(small_v)])
+    fast = MeshOccluder(verts, tris, ignore_near=1e-6)
+    slow = TriangleOccluder(verts, tris, ignore_near=1e-6)
+    cams = np.array([[0, 0, 6.0], [5, -4, 1], [-0.2, 0.1, 0.5], [0, 0, -7]])   # far, far, inside the soup, below
+    starts = rng.uniform(-0.25, 0.25, (4000, 3))
+    ends = np.repeat(cams, 1000, axis=0)
+    a = fast.segments_blocked(starts, ends)
+    b = slow.segments_blocked(starts, ends)
+    assert 0.1 < b.mean() < 0.9
+    assert np.array_equal(a, b)
+
+
 def _box(lo, hi):
     x0, y0, z0 = lo
     x1, y1, z1 = hi
