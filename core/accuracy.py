@@ -289,26 +289,58 @@ class AccuracyModel:
         """Occlusion of (camera centre, target) pairs, through a cache keyed by camera centre.
 
         Occlusion depends on the centre only (not on the orientation), so each new centre is ray-cast once
-        against every target and kept: a fixed set of candidate positions (the MGA's binary grid, a user's
-        rig, a sweep) is never ray-cast twice.  The cache holds at most ~50 MB.
+        against every target it could see and kept: a fixed set of candidate positions (the MGA's binary
+        grid, a lattice region, a user's rig, a sweep) is never ray-cast twice.  The cache holds at most
+        ~50 MB.
         """
         uniq, inverse = np.unique(centers, axis=0, return_inverse=True)
         inverse = inverse.reshape(-1)
         order = np.argsort(inverse, kind="stable")
         bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
         out = np.empty(len(target_idx), dtype=bool)
-        T = len(self.targets)
-        for g, c in enumerate(uniq):  # loop over distinct camera centres, never over targets
-            key = c.tobytes()
-            mask = self._occlusion_cache.get(key)
-            if mask is None:
-                mask = self.occluder.segments_blocked(self.targets.positions, np.broadcast_to(c, (T, 3)))
-                if len(self._occlusion_cache) * T > 50_000_000:
-                    self._occlusion_cache.clear()
-                self._occlusion_cache[key] = mask
+        masks = self._occlusion_masks(uniq)
+        for g, mask in enumerate(masks):  # loop over distinct camera centres, never over targets
             sel = order[bounds[g]:bounds[g + 1]]
             out[sel] = mask[target_idx[sel]]
         return out
+
+    def _occlusion_masks(self, centers: np.ndarray) -> list:
+        """For each centre (K, 3): a (T,) bool, True where the segment target → centre is blocked, from the
+        cache or ray-cast now.  Only targets that pass the orientation-free tests from that centre (incidence
+        below θ_max, inside the stand-off limits; with a 1e-9 margin so rounding never excludes a pair the
+        camera-frame test admits) are ray-cast; the others are never visible, and read as blocked."""
+        T = len(self.targets)
+        X, N = self.targets.positions, self.targets.normals
+        masks = []
+        for c in centers:
+            key = c.tobytes()
+            mask = self._occlusion_cache.get(key)
+            if mask is None:
+                to_cam = c - X
+                dist = np.linalg.norm(to_cam, axis=1)
+                may = np.einsum("ij,ij->i", to_cam, N) >= (self.cos_max - 1e-9) * dist
+                if self.standoff_range is not None:
+                    lo, hi = self.standoff_range
+                    may &= (dist >= lo * (1 - 1e-9)) & (dist <= hi * (1 + 1e-9))
+                mask = np.ones(T, dtype=bool)
+                idx = np.flatnonzero(may)
+                if len(idx):
+                    mask[idx] = self.occluder.segments_blocked(X[idx], np.broadcast_to(c, (len(idx), 3)))
+                if len(self._occlusion_cache) * T > 50_000_000:
+                    self._occlusion_cache.clear()
+                self._occlusion_cache[key] = mask
+            masks.append(mask)
+        return masks
+
+    def prime_occlusion(self, centers) -> int:
+        """Ray-cast the camera centres (K, 3) now (a candidate table: a lattice region's positions, a rig),
+        so that evaluations that use them only look occlusion up.  Returns how many were new."""
+        if self.occluder is None:
+            return 0
+        uniq = np.unique(np.asarray(centers, dtype=float).reshape(-1, 3), axis=0)
+        new = sum(c.tobytes() not in self._occlusion_cache for c in uniq)
+        self._occlusion_masks(uniq)
+        return int(new)
 
     def _camera_terms(self, cams: CameraBatch) -> dict:
         """Per-camera quantities of one evaluation, computed once and shared by every block of targets."""

@@ -105,3 +105,38 @@ def test_population_with_occluder_matches_one_by_one():
     hidden = AccuracyModel(targets).visibility(CameraBatch.from_poses(R, c, WORKED_INTRINSICS)).sum() - \
         model.visibility(CameraBatch.from_poses(R, c, WORKED_INTRINSICS)).sum()
     assert hidden > 0  # the post really hides some pairs
+
+
+def test_only_reachable_targets_are_ray_cast_and_visibility_is_unchanged():
+    """Per camera centre the model ray-casts only targets facing it within θ_max and inside the stand-off
+    limits; the visibility of every pair must equal "geometric test and not blocked" done pair by pair."""
+    rng = np.random.default_rng(4)
+    n = 400
+    normals = rng.normal(size=(n, 3))
+    targets = Targets.from_arrays(rng.uniform(-0.5, 0.5, (n, 3)), normals / np.linalg.norm(normals, axis=1)[:, None])
+    verts, tris = _soup(rng, 300)
+    verts = verts * 0.6
+
+    class Counting(TriangleOccluder):
+        cast = 0
+
+        def segments_blocked(self, starts, ends):
+            Counting.cast += len(starts)
+            return super().segments_blocked(starts, ends)
+
+    occ = Counting(verts, tris, 1e-6)
+    model = AccuracyModel(targets, max_incidence=70, occluder=occ, standoff_range=(1.2, 2.6))
+    free = AccuracyModel(targets, max_incidence=70, standoff_range=(1.2, 2.6))
+    from core import CameraBatch
+    sphere = ViewingSphere(radius=2.0, alpha_max=180)
+    R, c = sphere.poses(rng.uniform(0, 180, (3, 8)), rng.uniform(0, 360, (3, 8)))
+    cams = CameraBatch.from_poses(R, c, WORKED_INTRINSICS)
+    vis = model.visibility(cams)
+    geo = free.visibility(cams)
+    blocked = TriangleOccluder(verts, tris, 1e-6).segments_blocked(
+        np.broadcast_to(targets.positions, (24, n, 3)).reshape(-1, 3), np.repeat(c.reshape(-1, 3), n, axis=0))
+    expected = geo & ~blocked.reshape(3, 8, n)
+    assert np.array_equal(vis, expected)
+    assert 0 < (geo & blocked.reshape(3, 8, n)).sum()     # the soup hides some pairs in view
+    assert Counting.cast < 0.6 * 24 * n                    # and about half the targets face away: not cast
+    assert model.prime_occlusion(c.reshape(-1, 3)) == 0    # every centre already cached
