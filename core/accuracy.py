@@ -254,6 +254,20 @@ def _quiet_fp(method):
     return wrapper
 
 
+class _OcclusionRows:
+    """Occlusion of an evaluation's cameras: one (T,) row of ``table`` per distinct centre and each camera's
+    row index ``row`` (P, M); slicing takes networks, ``block`` gives (P, M, Tb) for targets t0:t1."""
+
+    def __init__(self, table: np.ndarray, row: np.ndarray):
+        self.table, self.row = table, row
+
+    def __getitem__(self, networks) -> "_OcclusionRows":
+        return _OcclusionRows(self.table, self.row[networks])
+
+    def block(self, t0: int, t1: int) -> np.ndarray:
+        return self.table[self.row, t0:t1]
+
+
 class AccuracyModel:
     """The accuracy model for one set of targets and settings; evaluates populations of networks.
 
@@ -285,24 +299,13 @@ class AccuracyModel:
         self.standoff_range = _interval(standoff_range, "standoff", "[min, max] with 0 ≤ min < max")
 
     # ---------------------------------------------------------------- the vectorised core
-    def _blocked(self, centers: np.ndarray, target_idx: np.ndarray) -> np.ndarray:
-        """Occlusion of (camera centre, target) pairs, through a cache keyed by camera centre.
-
-        Occlusion depends on the centre only (not on the orientation), so each new centre is ray-cast once
-        against every target it could see and kept: a fixed set of candidate positions (the MGA's binary
-        grid, a lattice region, a user's rig, a sweep) is never ray-cast twice.  The cache holds at most
-        ~50 MB.
-        """
+    def _occlusion_table(self, centers: np.ndarray, P: int, M: int):
+        """Occlusion of every camera of an evaluation: ``(table (K, T) bool, row (P, M))`` with one row per
+        distinct camera centre (occlusion depends on the centre only), or None without occluders."""
+        if self.occluder is None:
+            return None
         uniq, inverse = np.unique(centers, axis=0, return_inverse=True)
-        inverse = inverse.reshape(-1)
-        order = np.argsort(inverse, kind="stable")
-        bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
-        out = np.empty(len(target_idx), dtype=bool)
-        masks = self._occlusion_masks(uniq)
-        for g, mask in enumerate(masks):  # loop over distinct camera centres, never over targets
-            sel = order[bounds[g]:bounds[g + 1]]
-            out[sel] = mask[target_idx[sel]]
-        return out
+        return _OcclusionRows(np.stack(self._occlusion_masks(uniq)), inverse.reshape(P, M))
 
     def _occlusion_masks(self, centers: np.ndarray) -> list:
         """For each centre (K, 3): a (T,) bool, True where the segment target → centre is blocked, from the
@@ -354,6 +357,7 @@ class AccuracyModel:
             "bounds": image_bounds(f, cams.principal[..., 0, None], cams.principal[..., 1, None],
                                    cams.size[..., 0, None], cams.size[..., 1, None]),
             "kmap": kmap.transpose(0, 3, 2, 1).reshape(P, 6, 6 * M),          # [p, k, (i, m)]
+            "occlusion": self._occlusion_table(cams.center.reshape(-1, 3), P, M),
         }
 
     def _information_block(self, cams: CameraBatch, terms: dict, t0: int, t1: int, want_visible: bool = False,
@@ -384,10 +388,8 @@ class AccuracyModel:
         if self.standoff_range is not None:
             dist = np.sqrt(x * x + y * y + z * z)
             vis &= (dist >= self.standoff_range[0]) & (dist <= self.standoff_range[1])
-        if self.occluder is not None and vis.any():
-            p_idx, m_idx, t_idx = np.nonzero(vis)
-            blocked = self._blocked(cams.center[p_idx, m_idx], t_idx + t0)
-            vis[p_idx[blocked], m_idx[blocked], t_idx[blocked]] = False
+        if terms["occlusion"] is not None:
+            vis &= ~terms["occlusion"].block(t0, t1)
         views = np.count_nonzero(vis, axis=1)
         # step 3: noise weights and the camera-frame information, six numbers per (network, camera, target)
         iz *= vis                       # zero for unseen pairs: every term below then vanishes
@@ -447,8 +449,8 @@ class AccuracyModel:
         for p0 in range(0, P, p_step):
             p1 = min(P, p0 + p_step)
             sub = cams.networks(p0, p1)
-            sub_terms = {k: (tuple(b[p0:p1] for b in v) if isinstance(v, tuple) else v[p0:p1])
-                         for k, v in terms.items()}
+            sub_terms = {k: (tuple(b[p0:p1] for b in v) if isinstance(v, tuple) else
+                             None if v is None else v[p0:p1]) for k, v in terms.items()}
             for t0 in range(0, T, t_step):
                 yield p0, p1, sub, sub_terms, t0, min(T, t0 + t_step), scratch
 
