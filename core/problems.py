@@ -42,6 +42,11 @@ class AccuracyProblem:
         self._aim = self.model.targets.centroid if aim is None else np.asarray(aim, dtype=float)
 
     @property
+    def smooth(self) -> bool:
+        """False when camera positions are snapped to candidates (a lattice region): no gradient to polish."""
+        return not getattr(self.sphere, "discrete", False)
+
+    @property
     def group_size(self) -> int:
         """Variables per camera: the criterion is invariant to relabelling these groups."""
         return self.sphere.n_params + (3 if self.free_orientation else 0)

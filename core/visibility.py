@@ -105,7 +105,7 @@ class TriangleOccluder:
                 qvec = np.cross(tvec, self.e1)
                 v = np.einsum("kfi,kfi->kf", np.broadcast_to(d, qvec.shape), qvec) * inv
                 t = np.einsum("kfi,fi->kf", qvec, self.e2) * inv  # fraction of the segment
-            near = self.ignore_near / length[s:s + step, None]
-            hit = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > near) & (t < 1)
+                near = self.ignore_near / length[s:s + step, None]
+                hit = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > near) & (t < 1)
             out[s:s + step] = hit.any(axis=1)
         return out

@@ -75,7 +75,7 @@ class DEMinimax(Optimiser):
         # evaluations kept back for the polish when an evaluation budget is set
         per_polish = int(o["polish_iterations"]) * (dim + 1) * 2
         self._polish_reserve = 0
-        if o["polish"] and hasattr(self.problem, "target_values") and self.max_evaluations is not None:
+        if o["polish"] and self._can_polish() and self.max_evaluations is not None:
             self._polish_reserve = min(int(0.3 * self.max_evaluations), int(o["polish_starts"]) * per_polish)
 
     @staticmethod
@@ -90,6 +90,10 @@ class DEMinimax(Optimiser):
         per = self.periodic[: self.group]
         d = np.where(per, _wrap180(ga - gb), ga - gb)
         return np.sum(d * d, axis=-1)
+
+    def _can_polish(self) -> bool:
+        """The polish needs per-target values and a landscape with gradients (not snapped candidates)."""
+        return hasattr(self.problem, "target_values") and getattr(self.problem, "smooth", True)
 
     def _match(self, x, partner):
         """Relabel each network's cameras to best match its partner's (a permutation; value unchanged)."""
@@ -153,7 +157,7 @@ class DEMinimax(Optimiser):
         remaining = self.remaining_evaluations
         reserve_hit = remaining is not None and remaining <= self._polish_reserve
         if self.stale >= int(o["patience"]) or reserve_hit:
-            can_polish = o["polish"] and hasattr(self.problem, "target_values")
+            can_polish = o["polish"] and self._can_polish()
             if can_polish and self.best_unobs == 0 and (remaining is None or remaining > 0):
                 self.stage = "polish"
                 self._polish_reason = ("differential evolution stalled" if self.stale >= int(o["patience"])

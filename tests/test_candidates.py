@@ -1,0 +1,82 @@
+"""Candidate positions (core/candidates.py): a lattice over a region, occlusion ray-cast once per candidate."""
+import itertools
+
+import numpy as np
+import pytest
+
+from core import AccuracyModel, AccuracyProblem, ViewingSphere
+from core.candidates import LatticeRegion
+from core.errors import InputError
+from core.meshes import Mesh
+from core.occlusion import MeshOccluder
+from core.optimise import minimise
+from core.placement import BoxRegion
+from core.visibility import TriangleOccluder
+
+from .conftest import WORKED_INTRINSICS, grid_targets
+
+
+def _post():
+    """A post standing on the middle of the plate: it hides part of the plate from most directions."""
+    x0, y0, z0, x1, y1, z1 = 0.05, 0.05, 0.0, 0.2, 0.2, 0.6   # between targets, off their grid
+    v = [[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0], [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]]
+    f = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+    m = Mesh.from_polygons(v, f)
+    return m.vertices, m.triangles()
+
+
+def test_snapping_by_hand():
+    sphere = ViewingSphere(radius=2.0, alpha_max=60)
+    lat = LatticeRegion(sphere, [7, 36])            # α every 10° from 0 to 60, β every 10°
+    assert np.allclose(lat.snap([[14.0, 356.0], [60.0, 5.1], [-3.0, 184.9]]), [[10, 0], [60, 10], [0, 180]])
+    assert np.allclose(lat.param_positions([[14.0, 356.0]]), sphere.positions(np.array([10.0]), np.array([0.0])))
+    assert len(lat.samples()) == 6 * 36 + 1          # the α = 0 ring is one point, the pole
+    box = LatticeRegion(BoxRegion((0, 0, 0), (1, 2, 3)), 3)
+    assert np.array_equal(box.param_positions([0.3, 1.4, 2.2]), [0.5, 1.0, 1.5])
+    assert len(box.samples()) == 27
+    assert lat.radius == 2.0 and lat.to_json()["kind"] == "sphere" and lat.to_json()["candidates"] == 217
+
+
+def test_bad_lattices_are_refused_with_the_reason():
+    sphere = ViewingSphere(radius=2.0)
+    with pytest.raises(InputError, match="one whole number of points per placement parameter .2 for the sphere"):
+        LatticeRegion(sphere, [5, 5, 5])
+    with pytest.raises(InputError, match="parameter 1 of the sphere region needs at least 2 points"):
+        LatticeRegion(sphere, [1, 8])
+    with pytest.raises(InputError, match="whole number"):
+        LatticeRegion(sphere, [2.5, 8])
+
+
+def test_lattice_optimum_equals_exhaustive_search_and_occlusion_is_cast_once_per_candidate():
+    """Two cameras on a 3 x 4 lattice (9 distinct positions), a post hiding part of the plate: DE must find the
+    best of all 81 ordered pairs, computed here one by one with the brute-force occluder; occlusion is ray-cast
+    once per candidate (primed), never during the run, and the answers are those of a fresh model."""
+    targets = grid_targets(5)
+    v, t = _post()
+    sphere = ViewingSphere(radius=2.5, alpha_min=30, alpha_max=70)
+    lat = LatticeRegion(sphere, [3, 4])
+    model = AccuracyModel(targets, occluder=MeshOccluder(v, t, 1e-6))
+    assert model.prime_occlusion(lat.samples()) == 12
+    problem = AccuracyProblem(model, lat, 2, WORKED_INTRINSICS)
+    assert not problem.smooth
+    res = minimise(problem, seed=3, max_evaluations=1500)
+    assert len(model._occlusion_cache) == 12          # nothing new was ray-cast
+    reference = AccuracyModel(targets, occluder=TriangleOccluder(v, t, 1e-6))
+    nodes = lat.nodes()
+    scores = []
+    for i, j in itertools.product(range(len(nodes)), repeat=2):
+        R, c = AccuracyProblem(reference, sphere, 2, WORKED_INTRINSICS).network(np.r_[nodes[i], nodes[j]])
+        r = reference.evaluate_network(R, c, WORKED_INTRINSICS)
+        scores.append((r.unobservable, r.value))
+    best = min(scores)
+    assert best[0] == 0 and max(s[0] for s in scores) > 0     # the post makes some pairs fail
+    free = AccuracyModel(targets)
+    unoccluded = min((lambda r: (r.unobservable, r.value))(free.evaluate_network(
+        *AccuracyProblem(free, sphere, 2, WORKED_INTRINSICS).network(np.r_[nodes[i], nodes[j]]), WORKED_INTRINSICS))
+        for i, j in itertools.product(range(len(nodes)), repeat=2))
+    assert unoccluded[1] < 0.9 * best[1]                     # and it moves the optimum: occlusion matters here
+    assert (res.unobservable, res.fun) == (best[0], pytest.approx(best[1], rel=1e-12))
+    R, c = problem.network(res.x)
+    assert any(np.allclose(c[0], p) for p in lat.samples()) and any(np.allclose(c[1], p) for p in lat.samples())
+    fresh = reference.evaluate_network(R, c, WORKED_INTRINSICS)
+    assert fresh.value == pytest.approx(res.fun, rel=1e-12)
