@@ -29,6 +29,15 @@ _FACES = np.array([
 _EDGES = ((0, 1), (1, 2), (2, 0))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (K, 3) arrays (np.cross's generic broadcasting is ~3x slower here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 class MeshOccluder:
     """Occlusion by triangle meshes: ``vertices`` (V, 3), ``triangles`` (F, 3); hits closer than
     ``ignore_near`` to a segment's start are ignored (the spec's ``1e-6 · scene size``)."""
@@ -38,6 +47,7 @@ class MeshOccluder:
         self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
         self.triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         self.corners = self.vertices[self.triangles]        # (F, 3 corners, 3): gathered once, read per camera
+        self._extent = float(np.abs(self.corners).max()) if len(self.corners) else 0.0
         self.ignore_near = float(ignore_near)
         self.min_group = int(min_group)
         self.pairs_per_chunk = int(pairs_per_chunk)
@@ -75,7 +85,8 @@ class MeshOccluder:
         axis = np.argmax(np.abs(d), axis=1)                # cube face: major axis and its sign
         face_of = 2 * axis + (d[np.arange(len(d)), axis] < 0)
         rel = self.corners - end                           # (F, 3, 3) triangle corners seen from the end point
-        eps = 1e-9 * max(1.0, float(np.abs(rel).max()))   # "in front of a face" means z > eps
+        # "in front of a face" means z > eps, eps relative to the scene's extent seen from the end point
+        eps = 1e-9 * max(1.0, self._extent + float(np.abs(end).max()))
         for f in range(6):
             sel = np.flatnonzero(face_of == f)
             if len(sel) == 0:
@@ -90,10 +101,15 @@ class MeshOccluder:
             # triangles wholly behind the end point, or wholly beyond every segment's far end, meet none:
             # culled on the corners' depths alone before anything else is computed for them
             zt = (rel.reshape(-1, 3) @ R[2]).reshape(-1, 3)
-            keep = np.flatnonzero((zt.max(axis=1) > eps) & (zt.min(axis=1) <= seg[:, 2].max() * (1 + 1e-9)))
-            if len(keep) == 0:
+            z_far = seg[:, 2].max() * (1 + 1e-9)
+            keep = ((np.maximum(np.maximum(zt[:, 0], zt[:, 1]), zt[:, 2]) > eps)
+                    & (np.minimum(np.minimum(zt[:, 0], zt[:, 1]), zt[:, 2]) <= z_far))
+            n_keep = int(np.count_nonzero(keep))
+            if n_keep == 0:
                 continue
-            g, lists, starts_csr = self._bin_face(keep, (rel[keep].reshape(-1, 3) @ R.T).reshape(-1, 3, 3), box, eps)
+            ids = np.flatnonzero(keep) if n_keep < len(keep) else np.arange(len(keep))
+            kept = rel[ids] if n_keep < len(keep) else rel
+            g, lists, starts_csr = self._bin_face(ids, (kept.reshape(-1, 3) @ R.T).reshape(-1, 3, 3), box, eps)
             if g == 0:
                 continue
             b = self._bin_of(u, v, box, g)
@@ -186,17 +202,17 @@ class MeshOccluder:
             p0 = corner[:, 0]
             e1 = corner[:, 1] - p0
             e2 = corner[:, 2] - p0
-            pvec = np.cross(dvec, e2)
+            pvec = _cross(dvec, e2)
             det = np.einsum("ij,ij->i", pvec, e1)
             with np.errstate(divide="ignore", invalid="ignore"):
                 inv = 1.0 / det
                 tvec = o - p0
                 uu = np.einsum("ij,ij->i", tvec, pvec) * inv
-                qvec = np.cross(tvec, e1)
+                qvec = _cross(tvec, e1)
                 vv = np.einsum("ij,ij->i", dvec, qvec) * inv
                 t = np.einsum("ij,ij->i", qvec, e2) * inv
                 near = self.ignore_near / np.linalg.norm(dvec, axis=1)
             hit = (np.abs(det) > 1e-300) & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (t > near) & (t < 1)
-            out[np.unique(seg_idx[hit])] = True
+            out[seg_idx[hit]] = True
             s0 = s1
         return out
