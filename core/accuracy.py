@@ -34,6 +34,7 @@ Everything runs for a population of P networks × M cameras × T targets at once
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -293,6 +294,7 @@ class AccuracyModel:
         self.criterion = criterion
         self.occluder = occluder
         self._occlusion_cache: dict = {}
+        self.occlusion_stats = {"centres_ray_cast": 0, "segments": 0, "seconds": 0.0}
         # focus / depth of field: targets count as seen only at depths z in [near, far]; stand-off: only at
         # distances |X − c| in [min, max] (None: no limit)
         self.depth_range = _interval(depth_range, "depth_range", "[near, far] with 0 ≤ near < far")
@@ -327,8 +329,13 @@ class AccuracyModel:
                     may &= (dist >= lo * (1 - 1e-9)) & (dist <= hi * (1 + 1e-9))
                 mask = np.ones(T, dtype=bool)
                 idx = np.flatnonzero(may)
+                t0 = time.perf_counter()
                 if len(idx):
                     mask[idx] = self.occluder.segments_blocked(X[idx], np.broadcast_to(c, (len(idx), 3)))
+                st = self.occlusion_stats
+                st["centres_ray_cast"] += 1
+                st["segments"] += len(idx)
+                st["seconds"] += time.perf_counter() - t0
                 if len(self._occlusion_cache) * T > 50_000_000:
                     self._occlusion_cache.clear()
                 self._occlusion_cache[key] = mask
