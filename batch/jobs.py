@@ -21,6 +21,7 @@ TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere
             "propagation", "criterion", "optimiser", "ellipsoids", "name", "occluders", "self_occlusion", "fewest",
             "robustness", "mounting", "region", "orientation", "aim", "depth_range", "standoff"}
 OCCLUDER_KEYS = {"mesh", "objects", "collection"}
+REGION_KINDS = ("box", "volume", "surface", "rail")
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
 NEEDS_BLENDER = ("needs a Blender scene: run it with "
                  "blender -b SCENE.blend --python batch/run.py -- COMMAND JOB.json --out DIR")
@@ -136,32 +137,61 @@ def parse_sphere(d: dict, targets: Targets) -> ViewingSphere:
 
 
 def parse_region(spec, aim, targets: Targets, base: Path, scene=None):
-    """``{"box": {"lo": [...], "hi": [...]}}`` | ``{"surface": {"mesh": F} | {"objects": [...]}}`` |
-    ``{"rail": [[x, y, z], ...]}``; cameras aim at ``aim`` ([x, y, z] or "targets", their centroid)."""
-    from core.meshes import read_mesh
-    from core.placement import BoxRegion, RailRegion, SurfaceRegion
+    """The search space of a ``"region"`` key; cameras aim at ``aim`` ([x, y, z] or "targets", their centroid).
 
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("box", "surface", "rail"):
-        raise InputError("job \"region\" must be one of {\"box\": {lo, hi}}, {\"surface\": {mesh | objects}} or "
-                         "{\"rail\": [points]}")
+    ``{"box": {"lo": [...], "hi": [...]}}``, ``{"volume": S}`` (inside a closed mesh), ``{"surface": S}`` (on a
+    mesh) with S ``{"mesh": F}`` | ``{"objects": [...]}`` | ``{"collection": C}``, or ``{"rail": R}`` with R a
+    polyline ``[[x, y, z], ...]``, several ``[[[x, y, z], ...], ...]``, ``{"mesh": F}`` (an OBJ's ``l`` lines or a
+    PLY's edges) or ``{"objects": [...]}`` | ``{"collection": C}`` (curves and edge meshes, in Blender)."""
+    from core.meshes import read_mesh
+    from core.placement import BoxRegion, RailRegion, SurfaceRegion, VolumeRegion
+
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in REGION_KINDS:
+        raise InputError("job \"region\" must be one of {\"box\": {lo, hi}}, {\"volume\": {mesh | objects | "
+                         "collection}}, {\"surface\": {mesh | objects | collection}} or {\"rail\": [points] | "
+                         "{mesh | objects | collection}}")
     point = targets.centroid if aim == "targets" else _vector(aim, "aim")
     kind, value = next(iter(spec.items()))
     if kind == "box":
         _check_keys(value, {"lo", "hi"}, "region box")
         return BoxRegion(tuple(_vector(value.get("lo"), "region box lo")), tuple(_vector(value.get("hi"), "region box hi")),
                          aim=point)
-    if kind == "rail":
-        if not isinstance(value, list):
-            raise InputError("region rail must be a list of points [x, y, z]")
+    if kind == "rail" and isinstance(value, list):
+        if value and isinstance(value[0], list) and value[0] and isinstance(value[0][0], list):   # several polylines
+            lines = []
+            for j, line in enumerate(value):
+                if not isinstance(line, list):
+                    raise InputError(f"region rail polyline {j + 1} must be a list of points [x, y, z]")
+                lines.append([_vector(p, f"region rail polyline {j + 1} point {i + 1}") for i, p in enumerate(line)])
+            return RailRegion.from_polylines(lines, aim=point)
         return RailRegion([_vector(p, f"region rail point {i + 1}") for i, p in enumerate(value)], aim=point)
-    _check_keys(value, {"mesh", "objects", "collection"}, "region surface")
+    if not isinstance(value, dict):
+        raise InputError(f"region {kind} must be {{\"mesh\": file}}, {{\"objects\": [names]}} or "
+                         f"{{\"collection\": name}}" + (" or a list of points [x, y, z]" if kind == "rail" else ""))
+    _check_keys(value, OCCLUDER_KEYS, f"region {kind}")
+    if len(value) != 1:
+        raise InputError(f"region {kind} needs exactly one of \"mesh\", \"objects\" or \"collection\"")
     if "mesh" in value:
         m = read_mesh(base / str(value["mesh"]))
-        return SurfaceRegion(m.vertices, m.triangles(), aim=point, name=f"surface {value['mesh']}")
+        what = f"{kind} {value['mesh']}"
+        if kind == "rail":
+            if len(m.edges()) == 0:
+                raise InputError(f"region rail {value['mesh']}: the file has no lines to put cameras on (OBJ \"l\" "
+                                 f"records or a PLY edge element; it has {len(m.sizes)} faces, and a rail is not the "
+                                 "sides of faces: export the rail as edges, or use a surface region)")
+            return RailRegion.from_edges(m.vertices, m.edges(), aim=point, name=what)
+        cls = VolumeRegion if kind == "volume" else SurfaceRegion
+        return cls(m.vertices, m.triangles(), aim=point, name=what)
     if scene is None:
-        raise InputError(f"region surface from objects {NEEDS_BLENDER}")
-    v, t = scene.triangles(scene.occluder_objects(value))
-    return SurfaceRegion(v, t, aim=point)
+        raise InputError(f"region {kind} from objects or a collection {NEEDS_BLENDER}")
+    objects = scene.occluder_objects(value)
+    if kind == "rail":
+        v, e = scene.edges(objects)           # world-space curves and edge meshes
+        return RailRegion.from_edges(v, e, aim=point)
+    # the objects' triangles as one mesh: by the parity rule a nested object makes a cavity and overlapping
+    # objects cancel where they overlap (join them first)
+    cls = VolumeRegion if kind == "volume" else SurfaceRegion
+    return cls(*scene.triangles(objects), aim=point)
 
 
 def parse_cameras(items, sphere: ViewingSphere | None) -> list[dict]:

@@ -8,12 +8,14 @@ A mesh is ``vertices`` (V, 3) and polygons as a flat corner list ``loops`` with 
 * vertex targets: the vertex normal is the corner-angle-weighted sum of the adjacent polygons' normals
   (Blender's rule since 2.90).
 
+A mesh may also hold loose edges (OBJ ``l`` polylines, a PLY ``edge`` element): ``edges()`` (E, 2), for rails.
+
 The OBJ and PLY readers are written here because the library that would read them (trimesh) triangulates
 polygons on load, which would move face centres away from Blender's, and is not available inside Blender.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +32,10 @@ class Mesh:
     loops: np.ndarray      # (L,) vertex index of every polygon corner
     starts: np.ndarray     # (F,) first corner of each polygon
     sizes: np.ndarray      # (F,) corners per polygon (≥ 3)
+    lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))  # (E, 2) edge elements
 
     @classmethod
-    def from_polygons(cls, vertices, polygons, source: str = "mesh") -> "Mesh":
+    def from_polygons(cls, vertices, polygons, source: str = "mesh", edges=()) -> "Mesh":
         v = np.asarray(vertices, dtype=float).reshape(-1, 3)
         if len(v) == 0:
             raise InputError(f"{source}: the mesh has no vertices")
@@ -46,11 +49,19 @@ class Mesh:
         if len(loops) and (loops.min() < 0 or loops.max() >= len(v)):
             raise InputError(f"{source}: a polygon refers to a vertex that does not exist")
         starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if len(sizes) else sizes
-        return cls(v, loops, starts, sizes)
+        lines = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        if len(lines) and (lines.min() < 0 or lines.max() >= len(v)):
+            raise InputError(f"{source}: an edge (line) refers to a vertex that does not exist")
+        return cls(v, loops, starts, sizes, lines)
 
     def transformed(self, matrix4) -> "Mesh":
         m = np.asarray(matrix4, dtype=float)
-        return Mesh(self.vertices @ m[:3, :3].T + m[:3, 3], self.loops, self.starts, self.sizes)
+        return Mesh(self.vertices @ m[:3, :3].T + m[:3, 3], self.loops, self.starts, self.sizes, self.lines)
+
+    def edges(self) -> np.ndarray:
+        """The mesh's edge elements (E, 2) vertex indices — OBJ ``l`` polylines split into their segments, a PLY
+        ``edge`` element — not the sides of its polygons; empty when the file has none."""
+        return self.lines
 
     def triangles(self) -> np.ndarray:
         """Fan triangulation (F', 3) vertex indices, for ray casting."""
@@ -120,9 +131,10 @@ class Mesh:
 
 
 def read_obj(path) -> Mesh:
-    """Vertices and polygons of a Wavefront OBJ (``v`` and ``f`` records; negative indices allowed)."""
+    """Vertices, polygons and polylines of a Wavefront OBJ (``v``, ``f`` and ``l`` records; negative indices
+    allowed); a polyline ``l 1 2 3`` gives the edges (1, 2) and (2, 3)."""
     path = Path(path)
-    verts, polys = [], []
+    verts, polys, edges = [], [], []
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
             for lineno, line in enumerate(fh, 1):
@@ -142,11 +154,20 @@ def read_obj(path) -> Mesh:
                     except ValueError:
                         raise InputError(f"OBJ {path}: line {lineno}: face indices are not whole numbers") from None
                     polys.append([i - 1 if i > 0 else len(verts) + i for i in idx])
+                elif parts[0] == "l":
+                    try:
+                        idx = [int(t.split("/")[0]) for t in parts[1:]]
+                    except ValueError:
+                        raise InputError(f"OBJ {path}: line {lineno}: polyline indices are not whole numbers") from None
+                    if len(idx) < 2:
+                        raise InputError(f"OBJ {path}: line {lineno}: a polyline (l) needs at least two vertices")
+                    idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
+                    edges += zip(idx[:-1], idx[1:])
     except FileNotFoundError:
         raise InputError(f"OBJ {path}: file not found") from None
     except OSError as exc:
         raise InputError(f"OBJ {path}: cannot be read ({exc})") from None
-    return Mesh.from_polygons(verts, polys, source=f"OBJ {path}")
+    return Mesh.from_polygons(verts, polys, source=f"OBJ {path}", edges=edges)
 
 
 _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
@@ -155,7 +176,7 @@ _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short":
 
 
 def read_ply(path) -> Mesh:
-    """Vertices (x, y, z) and faces (vertex_indices) of a PLY file, ASCII or binary."""
+    """Vertices (x, y, z), faces (vertex_indices) and edges (vertex1, vertex2) of a PLY file, ASCII or binary."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -182,7 +203,7 @@ def read_ply(path) -> Mesh:
             elements[-1]["props"].append(t[1:])
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise InputError(f"{what}: unsupported format {fmt!r}")
-    verts, faces = None, []
+    verts, faces, edges = None, [], np.zeros((0, 2), dtype=np.int64)
     if fmt == "ascii":
         tokens = body.decode("ascii", errors="replace").split()
         pos = 0
@@ -204,6 +225,9 @@ def read_ply(path) -> Mesh:
                 verts = np.array([[r[names.index(k)] for k in "xyz"] for r in rows])
             elif el["name"] == "face":
                 faces = [[int(i) for i in r[0]] for r in rows]
+            elif el["name"] == "edge":
+                names = [p[-1] for p in el["props"]]
+                edges = _ply_edges(what, names, lambda k: [r[names.index(k)] for r in rows])
     else:
         order = "<" if fmt == "binary_little_endian" else ">"
         pos = 0
@@ -214,6 +238,8 @@ def read_ply(path) -> Mesh:
                 pos += dt.itemsize * el["count"]
                 if el["name"] == "vertex":
                     verts = np.stack([arr[k].astype(float) for k in "xyz"], axis=1)
+                elif el["name"] == "edge":
+                    edges = _ply_edges(what, arr.dtype.names, lambda k: arr[k])
             else:
                 if len(el["props"]) != 1:
                     raise InputError(f"{what}: element {el['name']} mixes lists and scalars (unsupported)")
@@ -229,7 +255,17 @@ def read_ply(path) -> Mesh:
                     faces = rows
     if verts is None:
         raise InputError(f"{what}: no vertex element")
-    return Mesh.from_polygons(verts, faces, source=what)
+    return Mesh.from_polygons(verts, faces, source=what, edges=edges)
+
+
+def _ply_edges(what, names, column) -> np.ndarray:
+    """(E, 2) from a PLY edge element's vertex1 and vertex2 properties."""
+    if "vertex1" not in names or "vertex2" not in names:
+        raise InputError(f"{what}: the edge element needs properties vertex1 and vertex2")
+    e = np.stack([np.asarray(column(k), dtype=float) for k in ("vertex1", "vertex2")], axis=1)
+    if (e != np.round(e)).any():
+        raise InputError(f"{what}: edge vertex indices are not whole numbers")
+    return e.astype(np.int64)
 
 
 def read_mesh(path) -> Mesh:

@@ -1,4 +1,5 @@
-"""Search spaces for camera centres: the paper's viewing sphere (§2.5.1).
+"""Search spaces for camera centres: the paper's viewing sphere (§2.5.1); boxes, mesh volumes, mesh surfaces and
+rails below.
 
 A camera at polar angle α from the axis ``a`` and azimuth β (from +X towards +Y when ``a = +Z``) sits at
 ``c = o + r (sin α cos β, sin α sin β, cos α)`` and looks at the centre ``o`` with the look-at rule of
@@ -60,7 +61,7 @@ class ViewingSphere:
         c = self.positions(alpha_deg, beta_deg)
         return look_at_rotation(c, np.asarray(self.center, dtype=float)), c
 
-    # ---- the region interface shared with BoxRegion, SurfaceRegion, RailRegion: parameters (α, β)
+    # ---- the region interface shared with BoxRegion, VolumeRegion, SurfaceRegion, RailRegion: (α, β)
     n_params = 2
 
     @property
@@ -187,33 +188,341 @@ class SurfaceRegion:
 
 
 class RailRegion:
-    """Cameras on a polyline (a rail, a truss); parameter s ∈ [0, 1] along its length."""
+    """Cameras on rails: a polyline, several, or the edges of a mesh (a truss, a curve); parameter s ∈ [0, 1].
+
+    ``s`` walks the segments one after another in proportion to their length, so uniform ``s`` is uniform along
+    the rails: with cumulative lengths ``cum`` (normalised, cum[0] = 0, cum[-1] = 1) segment k holds
+    ``cum[k] ≤ s < cum[k+1]`` and ``P = A_k + (s − cum[k]) (B_k − A_k) / (cum[k+1] − cum[k])`` — np.interp's
+    formula, so a single polyline gives np.interp's numbers bit for bit.  ``RailRegion(points)`` is one polyline;
+    :meth:`from_edges` and :meth:`from_polylines` take several, possibly disconnected: their edges are walked as
+    chains (each connected run in order), so ``s`` is continuous along every rail and jumps only from the end of
+    one chain to the start of the next."""
 
     n_params = 1
 
-    def __init__(self, points, aim=None):
+    def __init__(self, points, aim=None, name: str = "rail"):
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         if len(pts) < 2 or not np.isfinite(pts).all():
-            raise InputError("rail region needs at least two points of three finite numbers")
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        if seg.sum() <= 0:
-            raise InputError("rail region has zero length")
+            raise InputError(f"{name} region needs at least two points of three finite numbers")
         self.points = pts
-        self.cum = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum()
+        self._set_segments(pts[:-1], pts[1:], name)
         self.aim = aim
+        self.name = name
+        self._json = {"kind": "rail", "points": pts.tolist()}
+
+    @classmethod
+    def from_edges(cls, vertices, edges, aim=None, name: str = "rail") -> "RailRegion":
+        """Rails along the edges (E, 2) (vertex indices) of an edge mesh or a curve's polyline, in any order.
+
+        Vertices at the same coordinates are merged and repeated edges kept once, so a curve exported as
+        separate pieces still chains; the chains start at the rails' ends (vertices with an odd number of
+        edges), then walk closed loops."""
+        v = np.asarray(vertices, dtype=float)
+        if v.size == 0 or v.size % 3 or not np.isfinite(v).all():
+            raise InputError(f"{name} region: the vertices must be finite (x, y, z) coordinates")
+        v = v.reshape(-1, 3)
+        e = np.asarray(edges)
+        if e.size == 0:
+            raise InputError(f"{name} region: there are no edges (lines) to put cameras on")
+        if e.ndim != 2 or e.shape[1] != 2 or not np.issubdtype(e.dtype, np.integer):
+            raise InputError(f"{name} region: edges must be pairs of vertex indices, got shape {e.shape}")
+        if e.min() < 0 or e.max() >= len(v):
+            raise InputError(f"{name} region: an edge refers to a vertex that does not exist")
+        unique, weld = np.unique(v, axis=0, return_inverse=True)   # merge vertices at equal coordinates
+        e = weld.reshape(-1)[e]
+        e = e[e[:, 0] != e[:, 1]]                                  # a point is no rail
+        _, first = np.unique(np.sort(e, axis=1), axis=0, return_index=True)
+        e = e[np.sort(first)]                                      # each edge once, in the order given
+        if len(e) == 0:
+            raise InputError(f"{name} region has zero length")
+        chains = _chains(e, len(unique))
+        a = np.concatenate([unique[c[:-1]] for c in chains])
+        b = np.concatenate([unique[c[1:]] for c in chains])
+        self = cls.__new__(cls)
+        self.points = None
+        self._set_segments(a, b, name)
+        self.aim = aim
+        self.name = name
+        self._json = {"kind": "rail", "segments": int(len(a)), "pieces": len(chains), "length": self.length}
+        return self
+
+    @classmethod
+    def from_polylines(cls, polylines, aim=None, name: str = "rail") -> "RailRegion":
+        """Rails along several polylines (each a list of at least two points)."""
+        parts = [np.asarray(p, dtype=float).reshape(-1, 3) for p in polylines]
+        if not parts or any(len(p) < 2 for p in parts):
+            raise InputError(f"{name} region: every polyline needs at least two points of three finite numbers")
+        offsets = np.cumsum([0] + [len(p) for p in parts])
+        edges = np.concatenate([np.stack([np.arange(o, o + len(p) - 1), np.arange(o + 1, o + len(p))], axis=1)
+                                for p, o in zip(parts, offsets)])
+        return cls.from_edges(np.vstack(parts), edges, aim=aim, name=name)
+
+    def _set_segments(self, a, b, name):
+        seg = np.linalg.norm(b - a, axis=1)
+        if seg.sum() <= 0:
+            raise InputError(f"{name} region has zero length")
+        self.a, self.b = a, b
+        self.length = float(seg.sum())
+        self.cum = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum()
+        with np.errstate(divide="ignore", invalid="ignore"):    # zero-length segments are never selected
+            self.slope = (b - a) / np.diff(self.cum)[:, None]
 
     bounds = property(lambda self: np.array([[0.0, 1.0]]))
     periodic = property(lambda self: np.zeros(1, dtype=bool))
 
     def param_positions(self, p):
         s = np.clip(np.asarray(p, dtype=float)[..., 0], 0, 1)
-        return np.stack([np.interp(s, self.cum, self.points[:, i]) for i in range(3)], axis=-1)
+        k = np.searchsorted(self.cum, s, side="right") - 1         # cum[k] ≤ s < cum[k+1]
+        end = k >= len(self.a)                                      # s at (or, by rounding, past) cum[-1]
+        k = np.minimum(k, len(self.a) - 1)
+        pos = self.slope[k] * (s - self.cum[k])[..., None] + self.a[k]
+        return np.where(end[..., None], self.b[-1], pos)
 
     def samples(self, n: int = 200):
         return self.param_positions(np.linspace(0, 1, n)[:, None])
 
     def to_json(self):
-        return {"kind": "rail", "points": self.points.tolist()}
+        return dict(self._json)
+
+
+def _chains(edges: np.ndarray, n_vertices: int) -> list:
+    """Edges (E, 2) as trails (vertex index lists), every edge walked once, in a deterministic order.
+
+    Trails start at the vertices with an odd number of edges (the ends of open rails), in the order they first
+    appear in ``edges``, then at any vertex with edges left (closed loops).  A walk goes on along the first
+    unused edge at each vertex, so a polyline given in order comes back as itself.  A Python loop over edges:
+    this runs once, when the region is built."""
+    adjacency = [[] for _ in range(n_vertices)]
+    for k, (i, j) in enumerate(edges.tolist()):
+        adjacency[i].append((k, j))
+        adjacency[j].append((k, i))
+    used = np.zeros(len(edges), dtype=bool)
+    cursor = [0] * n_vertices
+    degree = np.bincount(edges.ravel(), minlength=n_vertices)
+    _, first = np.unique(edges.ravel(), return_index=True)
+    seen = edges.ravel()[np.sort(first)]                          # vertices in order of first appearance
+    starts = np.concatenate([seen[degree[seen] % 2 == 1], seen[degree[seen] % 2 == 0]])
+
+    def next_edge(v):
+        while cursor[v] < len(adjacency[v]) and used[adjacency[v][cursor[v]][0]]:
+            cursor[v] += 1
+        return adjacency[v][cursor[v]] if cursor[v] < len(adjacency[v]) else None
+
+    trails = []
+    for start in starts.tolist():
+        while next_edge(start) is not None:
+            walk, v = [start], start
+            while (step := next_edge(v)) is not None:
+                used[step[0]] = True
+                v = step[1]
+                walk.append(v)
+            trails.append(np.array(walk))
+    return trails
+
+
+class VolumeRegion:
+    """Cameras anywhere inside a closed triangle mesh (a tripod zone, the free space of a cell); parameters
+    (x, y, z) in the mesh's bounding box.
+
+    A parameter point inside the volume is the camera centre itself; a point outside goes to the closest point
+    of the mesh's surface.  Every parameter is then a reachable position, uniform parameters are uniform inside,
+    and the map is continuous where it matters: the identity inside meets the projection on the surface, and
+    the projection onto a convex volume is continuous everywhere (for a box mesh the region is BoxRegion).
+    Outside a concave volume it jumps across the exterior's medial axis (points equally far from two faces, e.g.
+    the diagonal of an L's notch), a set of measure zero; nothing maps into the notch.  Rejecting outside points
+    (infeasible) would give the optimisers flat plateaus and a penalty would change the criterion; the
+    projection keeps every evaluation meaningful and sends a camera that pushes outwards to the wall, where the
+    best ones often are.  Points nearer the surface than 1e-12 of the bounding box's diagonal stay where they are
+    (on it, up to rounding), so a box mesh's faces map to themselves exactly.
+
+    Inside means a ray from the point crosses the surface an odd number of times, so nested shells make
+    cavities (the free space of a cell around a fixture: the cell's mesh plus the fixture's).  ``parts`` (T,)
+    labels the triangles of separate closed meshes: the volume is then the union of theirs, each tested by parity
+    on its own, so overlapping meshes do not cancel.  Every part must be closed — each
+    edge in an even number of its triangles — after vertices at equal coordinates are merged.
+
+    The rule for the ray: it goes straight up (+Z), so a triangle counts when it lies above the point and the
+    point's (x, y) is inside the triangle's (x, y) shadow; the projection is exact (drop z).  A point whose
+    shadow lands exactly on a projected edge or vertex is decided as if nudged by (ε, ε²) in (x, y) (a symbolic
+    perturbation), and an edge's test uses only its two end points — the same numbers, sign flipped, for the
+    triangle on its other side — so a ray grazing an edge or a vertex crosses exactly one of the triangles there,
+    and vertical faces (no shadow) never count.  Cost: every point against every triangle, in chunks of
+    ``pairs_per_chunk`` point-triangle pairs (about 200 bytes a pair: 50 MB at the default; 512 points against
+    6,000 triangles take about 0.25 s on one core).
+    """
+
+    n_params = 3
+
+    def __init__(self, vertices, triangles, aim=None, name: str = "volume", parts=None,
+                 pairs_per_chunk: int = 1 << 18):
+        v = np.asarray(vertices, dtype=float)
+        if v.size == 0 or v.size % 3 or not np.isfinite(v).all():
+            raise InputError(f"{name} region: the mesh's vertices must be finite (x, y, z) coordinates")
+        v = v.reshape(-1, 3)
+        t = np.asarray(triangles)
+        if t.size == 0:
+            raise InputError(f"{name} region: the mesh has no faces, so it encloses no volume to put cameras in")
+        if t.ndim != 2 or t.shape[1] != 3 or not np.issubdtype(t.dtype, np.integer):
+            raise InputError(f"{name} region: triangles must be triples of vertex indices, got shape {t.shape}")
+        if t.min() < 0 or t.max() >= len(v):
+            raise InputError(f"{name} region: a triangle refers to a vertex that does not exist")
+        part = np.zeros(len(t), dtype=np.int64) if parts is None else np.asarray(parts, dtype=np.int64).reshape(-1)
+        if len(part) != len(t):
+            raise InputError(f"{name} region: {len(part)} part labels for {len(t)} triangles")
+        v, weld = np.unique(v, axis=0, return_inverse=True)      # merge vertices at equal coordinates
+        t = weld.reshape(-1)[t]
+        keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 2] != t[:, 0])   # drop collapsed triangles
+        t, part = t[keep], np.unique(part[keep], return_inverse=True)[1].reshape(-1)
+        if len(t) == 0:
+            raise InputError(f"{name} region: the mesh's faces are all collapsed, so it encloses no volume")
+        # closed: every edge (undirected, within its part) in an even number of triangles — what parity needs
+        e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+        key = (np.tile(part, 3) * len(v) + e[:, 0]) * len(v) + e[:, 1]
+        _, first, counts = np.unique(key, return_index=True, return_counts=True)
+        odd = first[counts % 2 == 1]
+        if len(odd):
+            i, j = e[odd[0]]
+            raise InputError(f"{name} region: the mesh is not closed: {len(odd)} edge{'s' if len(odd) > 1 else ''} "
+                             f"belong{'' if len(odd) > 1 else 's'} to a single face (or an odd number of faces), "
+                             f"e.g. from {_point(v[i])} to {_point(v[j])}; cameras need a watertight volume "
+                             "(or use a surface region for a wall)")
+        a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+        used = v[np.unique(t)]
+        self.lo, self.hi = used.min(axis=0), used.max(axis=0)
+        diag = float(np.linalg.norm(self.hi - self.lo))
+        # divergence theorem: a part's volume is the sum of its triangles' signed tetrahedra (a · (b × c)) / 6
+        signed = np.bincount(part, np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0)
+        self.volume = float(np.abs(signed).sum())
+        if not self.volume > 1e-9 * diag ** 3:
+            raise InputError(f"{name} region: the mesh encloses no volume (it is flat, or its faces cancel out)")
+        self.name, self.aim, self.pairs = name, aim, int(pairs_per_chunk)
+        self.n_triangles, self.n_parts = len(t), int(part.max()) + 1
+        self.tol = 1e-12 * diag
+        # the ray test's triangles: those with a shadow (n_z ≠ 0, the same number as the shadow's doubled area)
+        n = np.cross(b - a, c - a)
+        up = n[:, 2] != 0
+        self._shadow = [(w[up, 0], w[up, 1]) for w in (a, b, c)]                # corners' (x, y)
+        self._tie = [_tie(q[up], r[up]) for q, r in ((a, b), (b, c), (c, a))]
+        self._n, self._na, self._nz = n[up], np.einsum("ij,ij->i", n[up], a[up]), np.sign(n[up, 2])
+        self._onehot = np.eye(self.n_parts, dtype=np.int64)[part[up]] if self.n_parts > 1 else None
+        # the closest-point triangles (Ericson's notation): those with an area
+        ab, ac = b - a, c - a
+        ok = (n ** 2).sum(axis=1) > 0
+        self._a, self._ab, self._ac = a[ok], ab[ok], ac[ok]
+        self._a_ab, self._a_ac = np.einsum("ij,ij->i", a[ok], ab[ok]), np.einsum("ij,ij->i", a[ok], ac[ok])
+        self._abab, self._abac, self._acac = ((ab[ok] * ab[ok]).sum(1), (ab[ok] * ac[ok]).sum(1),
+                                              (ac[ok] * ac[ok]).sum(1))
+
+    @property
+    def bounds(self):
+        return np.stack([self.lo, self.hi], axis=1)
+
+    @property
+    def periodic(self):
+        return np.zeros(3, dtype=bool)
+
+    def param_positions(self, p):
+        p = np.asarray(p, dtype=float)
+        q = np.clip(p.reshape(-1, 3), self.lo, self.hi)
+        out = q.copy()
+        outside = ~self.contains(q)
+        if outside.any():
+            closest, dist = self.closest_points(q[outside])
+            out[outside] = np.where((dist <= self.tol)[:, None], q[outside], closest)
+        return out.reshape(p.shape)
+
+    def samples(self, n: int = 9):
+        """A grid of n³ parameter points over the bounding box, mapped: the grid points inside the volume and
+        the surface points the outside ones go to — the positions the optimisers can reach."""
+        axes = [np.linspace(a, b, n) for a, b in self.bounds]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        return np.unique(self.param_positions(grid), axis=0)
+
+    def to_json(self):
+        return {"kind": "volume", "triangles": int(self.n_triangles), "parts": self.n_parts, "volume": self.volume,
+                "lo": self.lo.tolist(), "hi": self.hi.tolist()}
+
+    def _chunks(self, n_points: int, n_triangles: int):
+        step = max(1, self.pairs // max(n_triangles, 1))
+        return (slice(i, i + step) for i in range(0, n_points, step))
+
+    def contains(self, points) -> np.ndarray:
+        """(N,) True for points inside the volume by the ray-parity rule of the class docstring (points on the
+        surface may go either way).  Written here: numpy and scipy have no point-in-mesh test (scipy.spatial's
+        Delaunay.find_simplex needs a tetrahedralisation, i.e. convex pieces), and trimesh's is not available
+        inside Blender."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        inside = np.zeros(len(p), dtype=bool)
+        for sl in self._chunks(len(p), len(self._n)):   # a loop over chunks of points: memory stays bounded
+            q = p[sl]
+            # the corners' shadows relative to the point's: (n, T) each
+            (ax, ay), (bx, by), (cx, cy) = ((s[0] - q[:, :1], s[1] - q[:, 1:2]) for s in self._shadow)
+            s_ab, s_bc, s_ca = (_side(ux, uy, vx, vy, tie) for (ux, uy, vx, vy), tie in zip(
+                ((ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)), self._tie))
+            in_shadow = (s_ab == s_bc) & (s_bc == s_ca)      # the same side of all three edges
+            # the ray goes up from q through the plane n·x = n·a above it when n·(q − a) and n_z differ in sign
+            above = (q @ self._n.T - self._na) * self._nz < 0
+            crossed = in_shadow & above
+            if self._onehot is None:
+                inside[sl] = crossed.sum(axis=1) % 2 == 1
+            else:
+                inside[sl] = ((crossed.astype(np.int64) @ self._onehot) % 2 == 1).any(axis=1)
+        return inside
+
+    def closest_points(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Closest points (N, 3) of the mesh's surface to ``points`` and their distances (N,).
+
+        Ericson's closest point on a triangle (Real-Time Collision Detection, §5.1.5), vectorised over point ×
+        triangle pairs: the Voronoi region of the point (a vertex, an edge or the face) from the six dot
+        products d1…d6, the first region that holds winning, in his order.  Written here: numpy and scipy have
+        no point-to-triangle routine (scipy.spatial's KD-tree finds the nearest vertex, not the nearest point of
+        a face)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        closest, dist = np.zeros_like(p), np.zeros(len(p))
+        for sl in self._chunks(len(p), len(self._a)):
+            q = p[sl]
+            d1 = q @ self._ab.T - self._a_ab                  # ab · (q − a)
+            d2 = q @ self._ac.T - self._a_ac                  # ac · (q − a)
+            d3, d4 = d1 - self._abab, d2 - self._abac         # ab · (q − b), ac · (q − b)
+            d5, d6 = d1 - self._abac, d2 - self._acac         # ab · (q − c), ac · (q − c)
+            va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2   # barycentric coordinates × |n|²
+            regions = [(d1 <= 0) & (d2 <= 0),                            # vertex a
+                       (d3 >= 0) & (d4 <= d3),                           # vertex b
+                       (vc <= 0) & (d1 >= 0) & (d3 <= 0),                # edge ab
+                       (d6 >= 0) & (d5 <= d6),                           # vertex c
+                       (vb <= 0) & (d2 >= 0) & (d6 <= 0),                # edge ac
+                       (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)]      # edge bc
+            with np.errstate(divide="ignore", invalid="ignore"):   # divisions of regions not taken
+                t_ab, t_ac = d1 / (d1 - d3), d2 / (d2 - d6)
+                t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+                area = va + vb + vc
+                # the point is a + v ab + w ac
+                v = np.select(regions, [0.0, 1.0, t_ab, 0.0, 0.0, 1.0 - t_bc], vb / area)
+                w = np.select(regions, [0.0, 0.0, 0.0, 1.0, t_ac, t_bc], vc / area)
+            xyz = [self._a[:, i] + v * self._ab[:, i] + w * self._ac[:, i] for i in range(3)]
+            d2sum = sum((q[:, i:i + 1] - xyz[i]) ** 2 for i in range(3))
+            best = np.argmin(d2sum, axis=1)
+            rows = np.arange(len(q))
+            closest[sl] = np.stack([x[rows, best] for x in xyz], axis=1)
+            dist[sl] = np.linalg.norm(q - closest[sl], axis=1)
+        return closest, dist
+
+
+def _point(x) -> str:
+    return "(" + ", ".join(f"{c:.6g}" for c in x) + ")"
+
+
+def _tie(a, b) -> np.ndarray:
+    """Sign of the edge a → b's shadow test for a point exactly on its line, the point nudged by (ε, ε²):
+    the edge function ``(a − p) × (b − p)`` (2D cross) gains ``−ε d_y + ε² d_x`` with ``d = b − a``."""
+    d = b - a
+    return np.where(d[:, 1] != 0, np.sign(-d[:, 1]), np.sign(d[:, 0]))
+
+
+def _side(ux, uy, vx, vy, tie) -> np.ndarray:
+    """Sign of the 2D cross product u × v (the point's side of an edge), ``tie`` where it is exactly zero."""
+    s = np.sign(ux * vy - uy * vx)
+    return np.where(s == 0, tie, s)
 
 
 def free_rotation(yaw_deg, pitch_deg, roll_deg) -> np.ndarray:

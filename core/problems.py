@@ -22,10 +22,10 @@ class AccuracyProblem:
     """``count`` cameras in a search space.
 
     ``sphere`` is the region cameras live in: the paper's :class:`~core.placement.ViewingSphere` (variables
-    ``(α_1, β_1, …, α_M, β_M)`` in degrees), or a box, surface or rail region (core/placement.py).  Cameras look
-    at the region's aim (the sphere's centre; for other regions the targets' centroid unless given), or, with
-    ``free_orientation``, each gets three more variables: yaw ∈ [0°, 360°), pitch ∈ [−90°, 90°] and roll ∈
-    [−180°, 180°) (see :func:`core.placement.free_rotation`).
+    ``(α_1, β_1, …, α_M, β_M)`` in degrees), or a box, volume, surface or rail region (core/placement.py).
+    Cameras look at the region's aim (the sphere's centre; for other regions the targets' centroid unless given),
+    or, with ``free_orientation``, each gets three more variables: yaw ∈ [0°, 360°), pitch ∈ [−90°, 90°] and
+    roll ∈ [−180°, 180°) (see :func:`core.placement.free_rotation`).
     """
 
     model: AccuracyModel

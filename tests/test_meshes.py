@@ -96,3 +96,30 @@ def test_job_with_mesh_targets(tmp_path):
     job["targets"] = {"objects": ["Plate"]}
     (d / "scene.json").write_text(json.dumps(job))
     assert main(["evaluate", str(d / "scene.json"), "--out", str(tmp_path / "c"), "--quiet"]) == 2
+
+
+def test_obj_lines_and_ply_edges(tmp_path):
+    # two polylines (one with v/vt indices and a negative index) beside a face: l records become edges
+    (tmp_path / "rails.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 5 5 5\nv 6 5 5\n"
+                                        "l 1 2 3\nl 4/1 -1/2\nf 1 2 3\n")
+    mesh = read_mesh(tmp_path / "rails.obj")
+    assert mesh.edges().tolist() == [[0, 1], [1, 2], [3, 4]] and len(mesh.triangles()) == 1
+    assert read_mesh(_obj(tmp_path / "cube.obj", CUBE_V, CUBE_F)).edges().shape == (0, 2)   # faces only: none
+    moved = mesh.transformed(np.diag([2.0, 2.0, 2.0, 1.0]))
+    assert moved.edges().tolist() == mesh.edges().tolist()
+    (tmp_path / "one.obj").write_text("v 0 0 0\nl 1\n")
+    with pytest.raises(InputError, match="line 2: a polyline \\(l\\) needs at least two vertices"):
+        read_mesh(tmp_path / "one.obj")
+    (tmp_path / "far.obj").write_text("v 0 0 0\nv 1 0 0\nl 1 3\n")
+    with pytest.raises(InputError, match="an edge \\(line\\) refers to a vertex that does not exist"):
+        read_mesh(tmp_path / "far.obj")
+    # PLY: an edge element (vertex1, vertex2), ASCII and binary
+    verts = [[0, 0, 0], [1, 0, 0], [1, 1, 0]]
+    head = ("ply\nformat {} 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+            "element edge 2\nproperty int vertex1\nproperty int vertex2\nend_header\n")
+    (tmp_path / "a.ply").write_text(head.format("ascii") + "0 0 0\n1 0 0\n1 1 0\n0 1\n1 2\n")
+    (tmp_path / "b.ply").write_bytes(head.format("binary_little_endian").encode() + np.array(verts, "<f4").tobytes()
+                                     + np.array([[0, 1], [1, 2]], "<i4").tobytes())
+    for name in ("a.ply", "b.ply"):
+        ply = read_mesh(tmp_path / name)
+        assert ply.edges().tolist() == [[0, 1], [1, 2]] and len(ply.sizes) == 0
