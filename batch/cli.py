@@ -133,6 +133,8 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
 
     problem = job.problem()
     problem.check_reachable()
+    if getattr(problem.sphere, "discrete", False):
+        problem.model.prime_occlusion(problem.sphere.samples())   # every candidate ray-cast once, up front
     opt_spec = dict(job.optimiser)
     name = opt_spec.pop("name", "default")
     job_seed = opt_spec.pop("seed", 0)
@@ -174,18 +176,25 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
             record["population"] = res.history["population"]
     wall = time.perf_counter() - t0
     record["wall_seconds"] = wall
+    if job.model.occluder is not None:
+        st = job.model.occlusion_stats
+        record["occlusion"] = {"centres_ray_cast": st["centres_ray_cast"], "segments": st["segments"],
+                               "seconds": round(st["seconds"], 3)}
     result = problem.result(res_x)
     rotation, center = problem.network(res_x)
-    xs = res_x.reshape(problem.count, problem.group_size)
+    xs = res_x.reshape(problem.count, problem.group_size).copy()
+    space = getattr(job.sphere, "region", job.sphere)      # a lattice's own region
+    if getattr(job.sphere, "discrete", False):
+        xs[:, :job.sphere.n_params] = job.sphere.snap(xs[:, :job.sphere.n_params])   # the node actually used
     cameras = [{"name": f"camnet.{i + 1:03d}", "rotation": rotation[i], "center": center[i],
                 "params": xs[i].tolist()} for i in range(problem.count)]
-    if isinstance(job.sphere, ViewingSphere) and not problem.free_orientation:
+    if isinstance(space, ViewingSphere) and not problem.free_orientation:
         for cam, (a, b) in zip(cameras, xs):
             cam["alpha"], cam["beta"] = a, b
     extra = {"optimiser": record, "seed": seed, "timing": {"seconds": wall},
              "search_space": {**job.sphere.to_json(), "orientation": "free" if problem.free_orientation else "aim"}}
-    if isinstance(job.sphere, ViewingSphere):
-        extra["sphere"] = job.sphere.to_json()
+    if isinstance(space, ViewingSphere):
+        extra["sphere"] = space.to_json()
     if fewest is not None:
         extra["fewest"] = {"sigma_required": fewest.sigma_required, "count": fewest.count, "message": fewest.message,
                            "judged_by": "max_eigenvalue (sigma_max = its square root)",

@@ -19,7 +19,7 @@ from core.targets import Targets
 METHODS = ("accuracy", "detectability", "stereo")
 TOP_KEYS = {"method", "targets", "camera", "template_camera", "cameras", "sphere", "count", "max_incidence", "noise",
             "propagation", "criterion", "optimiser", "ellipsoids", "name", "occluders", "self_occlusion", "fewest",
-            "robustness", "mounting", "region", "orientation", "aim", "depth_range", "standoff"}
+            "robustness", "mounting", "region", "orientation", "aim", "depth_range", "standoff", "lattice"}
 OCCLUDER_KEYS = {"mesh", "objects", "collection"}
 REGION_KINDS = ("box", "volume", "surface", "rail")
 TARGET_KEYS = {"csv", "mesh", "objects", "collection", "source"}
@@ -194,6 +194,18 @@ def parse_region(spec, aim, targets: Targets, base: Path, scene=None):
     return cls(*scene.triangles(objects), aim=point)
 
 
+def parse_lattice(spec, region):
+    """``"lattice": n`` or ``[n_1, …]``: camera positions restricted to n nodes per placement parameter of the
+    sphere or region (core/candidates.py), each candidate ray-cast once."""
+    from core.candidates import LatticeRegion
+
+    if region is None:
+        raise InputError("job \"lattice\" applies to a \"sphere\" or a \"region\" (it restricts their positions)")
+    items = spec if isinstance(spec, list) else [spec]
+    points = [_number(v, f"lattice entry {i + 1}", integer=True) for i, v in enumerate(items)]
+    return LatticeRegion(region, points[0] if not isinstance(spec, list) else points)
+
+
 def parse_cameras(items, sphere: ViewingSphere | None) -> list[dict]:
     """Evaluate's network: [{location, look_at} | {location, rotation} | {alpha, beta}], optional name."""
     if not isinstance(items, list) or not items:
@@ -352,6 +364,8 @@ def load_job_dict(raw: dict, path: Path, require: str | None = None, scene=None)
         sphere = parse_region(raw["region"], raw.get("aim", "targets"), targets, path.parent, scene)
     elif "aim" in raw:
         raise InputError("job \"aim\" applies to a \"region\" (a sphere's cameras look at its centre)")
+    if "lattice" in raw:
+        sphere = parse_lattice(raw["lattice"], sphere)
     orientation = raw.get("orientation", "aim")
     if orientation not in ("aim", "free"):
         raise InputError(f"orientation must be \"aim\" (look at the aim) or \"free\", got {json.dumps(orientation)}")

@@ -118,3 +118,42 @@ def test_lose_one_and_mounting(job_dir):
     bad = dict(job, robustness={"lose_one": True}, count=2)
     (job_dir / "bad.json").write_text(json.dumps(bad))
     assert main(["optimise", str(job_dir / "bad.json"), "--out", str(job_dir.parent / "bad"), "--quiet"]) == 2
+
+
+def test_lattice_job_uses_only_candidates_each_ray_cast_once(job_dir):
+    """"lattice": cameras only at lattice nodes (α every 10°, β every 30°), each candidate ray-cast once; the
+    report's numbers are core's for that network with the brute-force occluder."""
+    _obj(job_dir / "box.obj", *BOX)
+    job = json.loads((job_dir / "optimise.json").read_text())
+    job.update(occluders={"mesh": "box.obj"}, lattice=[9, 12], optimiser={"name": "default", "max_evaluations": 600})
+    report, _ = _run(job_dir, "lattice", job, "optimise")
+    n_candidates = 8 * 12 + 1                               # α = 10°..80° rings, plus the pole
+    assert report["search_space"]["candidates"] == n_candidates
+    occ = report["optimiser"]["occlusion"]
+    assert occ["centres_ray_cast"] == n_candidates          # all up front, none during the run
+    for cam in report["cameras"]:
+        assert cam["alpha"] % 10 == pytest.approx(0, abs=1e-9) and cam["beta"] % 30 == pytest.approx(0, abs=1e-9)
+    targets = Targets.from_csv(job_dir / "targets.csv")
+    m = read_mesh(job_dir / "box.obj")
+    R = np.array([c["rotation"] for c in report["cameras"]])
+    c = np.array([c["location"] for c in report["cameras"]])
+    from tests.conftest import WORKED_INTRINSICS
+    direct = AccuracyModel(targets, max_incidence=80, occluder=TriangleOccluder(m.vertices, m.triangles(), 1e-9)
+                           ).evaluate_network(R, c, WORKED_INTRINSICS)
+    assert direct.unobservable == 0
+    assert report["criterion"]["value"] == pytest.approx(direct.value, rel=1e-9)
+
+
+def test_lattice_needs_a_search_space_and_whole_numbers(job_dir, capsys):
+    job = json.loads((job_dir / "evaluate.json").read_text())
+    job.pop("sphere", None)
+    job["lattice"] = [9, 12]
+    (job_dir / "bad.json").write_text(json.dumps(job))
+    assert main(["evaluate", str(job_dir / "bad.json"), "--out", str(job_dir.parent / "bad"), "--quiet"]) == 2
+    assert "lattice\" applies to a \"sphere\" or a \"region\"" in capsys.readouterr().err
+    job = json.loads((job_dir / "optimise.json").read_text())
+    job["lattice"] = [9, 1.5]
+    (job_dir / "bad2.json").write_text(json.dumps(job))
+    assert main(["optimise", str(job_dir / "bad2.json"), "--out", str(job_dir.parent / "bad2"), "--quiet"]) == 2
+    assert "lattice entry 2" in capsys.readouterr().err
+    assert not (job_dir.parent / "bad").exists() and not (job_dir.parent / "bad2").exists()
