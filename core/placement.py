@@ -142,13 +142,27 @@ class BoxRegion:
         return {"kind": "box", "lo": list(map(float, self.lo)), "hi": list(map(float, self.hi))}
 
 
+def _morton_order(points: np.ndarray, bits: int = 10) -> np.ndarray:
+    """Indices sorting points (N, 3) along the Z-order curve of their bounding box (``bits`` per axis); ties
+    keep their order.  Written here: numpy and scipy have no space-filling-curve ordering."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    q = ((points - lo) / np.where(hi > lo, hi - lo, 1.0) * (2 ** bits - 1)).round().astype(np.int64)
+    code = np.zeros(len(points), dtype=np.int64)
+    for b in range(bits):                       # interleave bit b of x, y, z into bits 3b, 3b+1, 3b+2
+        for axis in range(3):
+            code |= ((q[:, axis] >> b) & 1) << (3 * b + axis)
+    return np.argsort(code, kind="stable")
+
+
 class SurfaceRegion:
     """Cameras on a triangle mesh surface (a wall, a ceiling); parameters (u, v) ∈ [0, 1]².
 
     ``u`` walks the triangles in proportion to their area (so uniform (u, v) is uniform on the surface) and also
     fixes the first barycentric coordinate inside the triangle, ``v`` the second:
-    ``P = (1 − √r) A + √r (1 − v) B + √r v C`` with r the fraction of u within its triangle's share.  Continuous
-    inside each triangle; the optimisers cope with the seams."""
+    ``P = (1 − √r) A + √r (1 − v) B + √r v C`` with r the fraction of u within its triangle's share.  The
+    triangles are walked in Z-order (Morton code) of their centroids, not in the file's order, so that nearby u
+    are nearby on the surface whatever order the mesh came in: a step in u moves the camera about a triangle's
+    size at a seam, and the optimisers' small steps stay local.  Continuous inside each triangle."""
 
     n_params = 2
 
@@ -157,6 +171,7 @@ class SurfaceRegion:
         t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if len(t) == 0:
             raise InputError(f"{name} region: the mesh has no faces to put cameras on")
+        t = t[_morton_order(v[t].mean(axis=1))]
         self.a, self.b, self.c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
         area = 0.5 * np.linalg.norm(np.cross(self.b - self.a, self.c - self.a), axis=1)
         if area.sum() <= 0:

@@ -407,3 +407,25 @@ def test_batch_jobs_with_volume_and_rail_from_obj(tmp_path):
     (d / "scene.json").write_text(json.dumps(job))
     assert main(["optimise", str(d / "scene.json"), "--out", str(tmp_path / "scene"), "--quiet"]) == 2
     assert not (tmp_path / "scene").exists()
+
+
+def test_surface_parameter_is_local_whatever_the_triangle_order():
+    """A 1 m x 1 m wall of 40 x 40 quads with its triangles shuffled: small steps in u must stay small on the
+    wall (Z-order walk), where walking in file order would jump across it."""
+    n = 40
+    g = np.linspace(0, 1, n + 1)
+    X, Z = np.meshgrid(g, g, indexing="ij")
+    verts = np.c_[X.ravel(), np.zeros(X.size), Z.ravel()]
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    tris = np.r_[np.c_[a, b, c], np.c_[a, c, d]]
+    tris = tris[np.random.default_rng(1).permutation(len(tris))]
+    surf = SurfaceRegion(verts, tris)
+    u = np.linspace(0, 1, 20001)
+    p = surf.param_positions(np.c_[u, np.full_like(u, 0.5)])
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    assert np.percentile(step, 99) < 3 * np.sqrt(2) / n        # within a few triangles, not across the wall
+    # the same walk in file order jumps: the measure above has power
+    k = np.minimum(np.searchsorted(np.arange(1, len(tris) + 1) / len(tris), u), len(tris) - 1)
+    file_order = verts[tris[k]].mean(axis=1)
+    assert np.percentile(np.linalg.norm(np.diff(file_order, axis=0), axis=1), 99) > 0.3
