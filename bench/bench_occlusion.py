@@ -8,9 +8,9 @@ some camera), cameras on a radius-2.5 m sphere (α ≤ 60°).  Measures, in one 
    (cube-map bins), and ``mathutils.bvhtree`` when this Python has it (the bpy wheel, Blender), with their
    agreement and a brute-force check on a sample of pairs;
 2. the optimisation of 64 cameras at this scale: positions on a lattice of candidates (core/candidates.py),
-   every candidate ray-cast once up front (``prime_occlusion``), then de-minimax on the lattice — the time to
-   prime, the time to optimise, and the criterion against the random rig of part 1 and the best of random
-   lattice networks drawn for the same number of evaluations;
+   every candidate ray-cast once up front (``prime_occlusion``), then de-minimax on the lattice and the
+   exchange optimiser (core/optimise/exchange.py) — the time to prime, the time to optimise, and the criterion
+   against the random rig of part 1 and the best of random lattice networks drawn for de-minimax's budget;
 3. peak memory (ru_maxrss).
 
     python -m bench.bench_occlusion [--triangles 100000] [--targets 10000] [--cameras 64]
@@ -125,9 +125,15 @@ def main():
           f"{cached - n_cand} centres ray-cast during the run")
     print(f"  against: the random rig of part 1 {rig.value:.4g} ({rig.unobservable} unobservable); best of "
           f"{res.nfev} random lattice networks {best_random[1]:.4g} ({best_random[0]} unobservable)")
-    total = t_prime + t_opt
+    t0 = time.perf_counter()
+    ex = minimise(problem, "exchange", seed=0)
+    t_ex = time.perf_counter() - t0
+    print(f"exchange (Fedorov), {args.cameras} cameras on the lattice: {t_ex:.1f} s, {ex.nit} slot steps, "
+          f"{ex.nfev:,} networks judged through the candidate table; value {ex.fun:.4g} ({ex.unobservable} "
+          f"unobservable); {ex.message}")
+    total = t_prime + min(t_opt, t_ex)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory: {peak:.0f} MB; visibility {t_vis:.1f} s, candidate table + optimisation {total:.1f} s; "
+    print(f"peak memory: {peak:.0f} MB; visibility {t_vis:.1f} s, candidate table + faster optimisation {total:.1f} s; "
           f"target < 60 s and < 2 GB: visibility {'met' if t_vis < 60 else 'NOT met'}, optimisation "
           f"{'met' if total < 60 else 'NOT met'}, memory {'met' if peak < 2048 else 'NOT met'}")
 

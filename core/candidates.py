@@ -89,3 +89,87 @@ class LatticeRegion:
 
     def to_json(self) -> dict:
         return {**self.region.to_json(), "lattice": self.points.tolist(), "candidates": int(len(self.samples()))}
+
+
+class CandidateTable:
+    """Every candidate camera's contribution to every target, for aimed cameras on a lattice.
+
+    Under either propagation the three per-target sums the criterion needs — the information ``Σ Jᵀ W J``, and
+    for dlt ``Σ w² Jᵀ J`` and ``Σ w⁴ Jᵀ Λp J`` — and the view counts are sums over cameras (accuracy spec,
+    "Covariance"; core/accuracy.py builds them that way).  With positions on a lattice and orientation fixed
+    by the aim, each candidate's terms are fixed: computed once here ((K, T, 6) each, one single-camera
+    evaluation per candidate), a network's criterion is then a sum over its cameras and the model's own
+    per-target criterion (``_block_criterion``), equal to a direct evaluation up to summation order.  This is
+    what lets :class:`core.optimise.exchange.Exchange` try every candidate for a camera slot at once.
+    """
+
+    MAX_BYTES = 1 << 30
+
+    def __init__(self, problem):
+        region = problem.sphere
+        if not getattr(region, "discrete", False):
+            raise InputError("the exchange optimiser needs cameras on a lattice of candidates (a \"lattice\" for "
+                             "the sphere or region)")
+        if problem.free_orientation:
+            raise InputError("the exchange optimiser needs aimed cameras (orientation \"aim\"): with free "
+                             "orientation a candidate position has no fixed view")
+        model = problem.model
+        nodes = region.nodes()
+        positions = region.param_positions(nodes)
+        self.positions, first = np.unique(positions, axis=0, return_index=True)
+        self.params = nodes[first]                      # one node's parameters per distinct position
+        K, T = len(self.positions), len(model.targets)
+        n_terms = 1 if model.propagation == "gauss-markov" else 3
+        need = K * T * (6 * 8 * n_terms + 2)
+        if need > self.MAX_BYTES:
+            raise InputError(f"candidate table of {K} positions x {T} targets needs {need / 2 ** 30:.1f} GB "
+                             f"(at most {self.MAX_BYTES / 2 ** 30:.0f}): use a coarser lattice")
+        self.model = model
+        from .accuracy import CameraBatch  # here: core.accuracy imports nothing from this module, keep it so
+
+        rotation, center = problem._poses(self.params[:, None, :])
+        cams = CameraBatch.from_poses(rotation, center, problem.intrinsics)      # K networks of one camera
+        self.terms = [np.empty((K, T, 6)) for _ in range(n_terms)]
+        self.views = np.empty((K, T), dtype=np.int16)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for p0, p1, sub, terms, t0, t1, sc in model._blocks(cams):
+                info, normal, middle, views, _ = model._information_block(sub, terms, t0, t1, False, sc)
+                for out, part in zip(self.terms, (info, normal, middle)):
+                    out[p0:p1, t0:t1] = part
+                self.views[p0:p1, t0:t1] = views
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    def sums(self, selection) -> tuple[list, np.ndarray]:
+        """The per-target sums (each (T, 6)) and view counts (T,) of one network (candidate indices)."""
+        sel = np.asarray(selection, dtype=np.int64)
+        return [t[sel].sum(axis=0) for t in self.terms], self.views[sel].sum(axis=0, dtype=np.int64)
+
+    def values_with(self, base_terms, base_views, candidates, targets=None, chunk: int = 16):
+        """(value, unobservable) of the networks "base + candidate k" for each k in ``candidates``; with
+        ``targets`` (indices) over those targets only — a lower bound of the whole network's ranking."""
+        candidates = np.asarray(candidates, dtype=np.int64)
+        values = np.empty(len(candidates))
+        unobs = np.empty(len(candidates), dtype=np.int64)
+        pick = slice(None) if targets is None else np.asarray(targets, dtype=np.int64)
+        base_terms = [b[pick] for b in base_terms]
+        base_views = base_views[pick]
+        if targets is not None:
+            chunk = max(chunk, (1 << 17) // max(1, len(base_views)))   # few targets: many candidates at once
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for s in range(0, len(candidates), chunk):
+                k = candidates[s:s + chunk]
+                parts = [(t[k] if targets is None else t[k[:, None], pick]) + b for t, b in zip(self.terms, base_terms)]
+                parts += [None] * (3 - len(parts))
+                views = (self.views[k] if targets is None else self.views[k[:, None], pick]) + base_views
+                crit, ok = self.model._block_criterion(parts[0], parts[1], parts[2], views)
+                unobs[s:s + chunk] = np.count_nonzero(~ok, axis=1)
+                values[s:s + chunk] = np.where(unobs[s:s + chunk] == 0, crit.max(axis=1), np.inf)
+        return values, unobs
+
+    def target_values(self, base_terms, base_views) -> np.ndarray:
+        """Per-target criterion (T,) of a network given by its sums, inf where unobservable."""
+        parts = [b[None] for b in base_terms] + [None] * (3 - len(base_terms))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self.model._block_criterion(parts[0], parts[1], parts[2], base_views[None])[0][0]

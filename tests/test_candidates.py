@@ -80,3 +80,86 @@ def test_lattice_optimum_equals_exhaustive_search_and_occlusion_is_cast_once_per
     assert any(np.allclose(c[0], p) for p in lat.samples()) and any(np.allclose(c[1], p) for p in lat.samples())
     fresh = reference.evaluate_network(R, c, WORKED_INTRINSICS)
     assert fresh.value == pytest.approx(res.fun, rel=1e-12)
+
+
+def _lattice_problem(count, propagation="gauss-markov", criterion="max_variance", occluded=True):
+    targets = grid_targets(5)
+    v, t = _post()
+    model = AccuracyModel(targets, propagation=propagation, criterion=criterion,
+                          occluder=MeshOccluder(v, t, 1e-6) if occluded else None)
+    lat = LatticeRegion(ViewingSphere(radius=2.5, alpha_min=20, alpha_max=70), [6, 12])
+    return AccuracyProblem(model, lat, count, WORKED_INTRINSICS)
+
+
+@pytest.mark.parametrize("propagation,criterion", [("gauss-markov", "max_variance"), ("gauss-markov", "trace"),
+                                                   ("dlt", "max_variance"), ("gauss-markov", "max_eigenvalue")])
+def test_candidate_table_sums_equal_direct_evaluation(propagation, criterion):
+    from core.candidates import CandidateTable
+    problem = _lattice_problem(5, propagation, criterion)
+    table = CandidateTable(problem)
+    assert len(table) == 6 * 12
+    rng = np.random.default_rng(0)
+    sels = np.array([rng.choice(len(table), 5, replace=False) for _ in range(40)])
+    direct_v, direct_u = problem.evaluate(table.params[sels].reshape(40, -1))
+    for s, dv, du in zip(sels, direct_v, direct_u):
+        terms, views = table.sums(s[:-1])
+        v, u = table.values_with(terms, views, s[-1:])
+        assert u[0] == du
+        if du == 0:
+            assert v[0] == pytest.approx(dv, rel=1e-11)
+    assert (direct_u == 0).any() and (direct_u > 0).any()   # both kinds of network were compared
+
+
+def test_exchange_ends_where_no_single_camera_move_improves():
+    """The result is checked by brute force with the model itself: every move of one camera to any other free
+    candidate is no better; and with two cameras it is the best of all pairs."""
+    problem = _lattice_problem(3)
+    res = minimise(problem, "exchange", seed=1)
+    assert res.success and "converged" in res.message
+    from core.candidates import CandidateTable
+    table = CandidateTable(problem)
+    sel = [int(np.flatnonzero(np.all(np.isclose(table.params, p), axis=1))[0])
+           for p in res.x.reshape(3, -1)]
+    assert len(set(sel)) == 3
+    moves = []
+    for j in range(3):
+        for k in set(range(len(table))) - set(sel):
+            s = list(sel)
+            s[j] = k
+            moves.append(table.params[s].reshape(-1))
+    mv, mu = problem.evaluate(np.array(moves))
+    best_move = min(zip(mu, mv))
+    assert (res.unobservable, res.fun) <= (best_move[0], best_move[1] * (1 + 1e-9))
+    v0, u0 = problem.evaluate(res.x[None])
+    assert (u0[0], v0[0]) == (res.unobservable, res.fun)       # the reported value is the model's
+    two = _lattice_problem(2)
+    res2 = minimise(two, "exchange", seed=0)
+    table2 = CandidateTable(two)
+    pairs = np.array([np.r_[table2.params[i], table2.params[j]] for i, j in itertools.combinations(range(72), 2)])
+    pv, pu = two.evaluate(pairs)
+    assert (res2.unobservable, res2.fun) == min(zip(pu, pv))
+
+
+def test_exchange_refuses_what_it_cannot_do():
+    targets = grid_targets(5)
+    model = AccuracyModel(targets)
+    with pytest.raises(InputError, match="lattice of candidates"):
+        minimise(AccuracyProblem(model, ViewingSphere(radius=2.0), 3, WORKED_INTRINSICS), "exchange")
+    lat = LatticeRegion(ViewingSphere(radius=2.0), [5, 8])
+    with pytest.raises(InputError, match="aimed cameras"):
+        minimise(AccuracyProblem(model, lat, 3, WORKED_INTRINSICS, free_orientation=True), "exchange")
+    from core.analysis import LoseOneCamera
+    with pytest.raises(InputError, match="lose-one"):
+        minimise(LoseOneCamera(AccuracyProblem(model, lat, 3, WORKED_INTRINSICS)), "exchange")
+    with pytest.raises(InputError, match="only 33 candidate positions"):
+        minimise(AccuracyProblem(model, lat, 40, WORKED_INTRINSICS), "exchange")
+
+
+@pytest.mark.parametrize("propagation", ["gauss-markov", "dlt"])
+def test_bounded_slot_search_chooses_what_the_full_search_chooses(propagation):
+    problem = _lattice_problem(6, propagation)
+    a = minimise(problem, "exchange", seed=4, starts=2)
+    b = minimise(problem, "exchange", seed=4, starts=2, bounded=False)
+    assert a.nit == b.nit > 12                          # several cycles of moves, the same ones
+    assert np.array_equal(a.x, b.x) and a.fun == b.fun
+    assert a.history["best"] == b.history["best"]

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 from ..errors import InputError
 from .base import OptimiseResult, Optimiser, StopRun, scalar_score
+from .exchange import Exchange
 from .hybrid import DEMinimax
 from .mga import MGA
 from .random_search import RandomSearch
 
-OPTIMISERS = {cls.name: cls for cls in (DEMinimax, MGA, RandomSearch)}
+OPTIMISERS = {cls.name: cls for cls in (DEMinimax, MGA, RandomSearch, Exchange)}
 DEFAULT = DEMinimax.name
 
 
