@@ -85,12 +85,13 @@ class Exchange(Optimiser):
             critical = np.flatnonzero(left >= v_cur * (1 - 1e-9))
             if 0 < len(critical) < len(left):
                 lb_v, lb_u = table.values_with(terms, views, free, targets=critical)
+                # ties go to the lower candidate index, as in the full search (np.lexsort is stable)
                 best = (int(u_cur), float(v_cur), current)
                 for i in np.lexsort((lb_v, lb_u)):
-                    if (int(lb_u[i]), float(lb_v[i])) >= best[:2]:
+                    if (int(lb_u[i]), float(lb_v[i])) > best[:2]:
                         break
                     v, u = table.values_with(terms, views, free[i:i + 1])
-                    if (int(u[0]), float(v[0])) < best[:2]:
+                    if (int(u[0]), float(v[0]), int(free[i])) < best:
                         best = (int(u[0]), float(v[0]), int(free[i]))
                 return best[2], best[:2], (int(u_cur), float(v_cur))
         values, unobs = table.values_with(terms, views, free)
