@@ -120,13 +120,15 @@ def test_lose_one_and_mounting(job_dir):
     assert main(["optimise", str(job_dir / "bad.json"), "--out", str(job_dir.parent / "bad"), "--quiet"]) == 2
 
 
-def test_lattice_job_uses_only_candidates_each_ray_cast_once(job_dir):
+@pytest.mark.parametrize("optimiser", [{"name": "default", "max_evaluations": 600}, {"name": "exchange"}])
+def test_lattice_job_uses_only_candidates_each_ray_cast_once(job_dir, optimiser):
     """"lattice": cameras only at lattice nodes (α every 10°, β every 30°), each candidate ray-cast once; the
     report's numbers are core's for that network with the brute-force occluder."""
     _obj(job_dir / "box.obj", *BOX)
     job = json.loads((job_dir / "optimise.json").read_text())
-    job.update(occluders={"mesh": "box.obj"}, lattice=[9, 12], optimiser={"name": "default", "max_evaluations": 600})
+    job.update(occluders={"mesh": "box.obj"}, lattice=[9, 12], optimiser=optimiser)
     report, _ = _run(job_dir, "lattice", job, "optimise")
+    assert report["optimiser"]["name"] == ("de-minimax" if optimiser["name"] == "default" else "exchange")
     n_candidates = 8 * 12 + 1                               # α = 10°..80° rings, plus the pole
     assert report["search_space"]["candidates"] == n_candidates
     occ = report["optimiser"]["occlusion"]
