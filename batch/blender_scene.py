@@ -8,12 +8,15 @@ repository (blender_addon/ + core/, as the zip holds them) —, (2) makes batch'
 """
 from __future__ import annotations
 
+import copy
 import importlib
 import importlib.util
 import pkgutil
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 
 REPO = Path(__file__).resolve().parents[1]
@@ -62,6 +65,12 @@ def load_addon():
     return addon
 
 
+class Picked(list):
+    """Objects a job key named; ``from_collection`` when they are a collection's (of the kinds asked for)."""
+
+    from_collection = False
+
+
 class SceneAdapter:
     """Resolves job keys that name objects of the open Blender scene (see batch/jobs.py)."""
 
@@ -83,24 +92,34 @@ class SceneAdapter:
 
         return InputError(message)
 
+    _ARTICLES = dict(MESH="a mesh", CAMERA="a camera", EMPTY="an empty", CURVE="a curve")
+
     def _objects(self, spec, what, kind):
+        """The objects a job key names ({"objects": [...]} or {"collection": name}); ``kind`` is one object type
+        or a tuple of them.  Objects of a collection come back as a :class:`Picked` list marked
+        ``from_collection`` (a collection's other kinds of object are left out)."""
+        kinds = (kind,) if isinstance(kind, str) else tuple(kind)
+        noun = " or ".join(self._ARTICLES[k] for k in kinds)
+        if not isinstance(spec, dict):
+            raise self._error(f"{what}: give {{\"objects\": [names]}} or {{\"collection\": name}}")
         if "collection" in spec:
             coll = self.bpy.data.collections.get(spec["collection"]) if isinstance(spec["collection"], str) else None
             if coll is None:
                 raise self._error(f"{what}: no collection named {spec['collection']!r}")
-            objs = [o for o in coll.all_objects if o.type == kind]
+            objs = Picked(o for o in coll.all_objects if o.type in kinds)
+            objs.from_collection = True
             if not objs:
-                raise self._error(f"{what}: collection {coll.name!r} holds no {kind.lower()} object")
+                raise self._error(f"{what}: collection {coll.name!r} holds no "
+                                  f"{' or '.join(k.lower() for k in kinds)} object")
             return objs
         names = spec.get("objects")
         if not isinstance(names, list) or not names:
             raise self._error(f"{what}: \"objects\" must be a non-empty list of object names")
         objs = [self._object(n, what) for n in names]
-        wrong = [o.name for o in objs if o.type != kind]
+        wrong = [o.name for o in objs if o.type not in kinds]
         if wrong:
-            raise self._error(f"{what}: {', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not "
-                              f"{dict(MESH='a mesh', CAMERA='a camera', EMPTY='an empty')[kind]}")
-        return objs
+            raise self._error(f"{what}: {', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not {noun}")
+        return Picked(objs)
 
     def settings(self, **kw):
         return self.io.Settings(**kw)
@@ -130,11 +149,27 @@ class SceneAdapter:
                 for o, r, c, k in zip(objs, rotation, center, intrinsics)]
 
     def occluder_objects(self, spec):
-        return self._objects(spec, "job occluders", "MESH")
+        """The objects a job's occluders, surface or rail name: meshes and curves (only meshes have triangles,
+        see :meth:`triangles`; a rail takes both, see :meth:`edges`)."""
+        return self._objects(spec, "job objects", ("MESH", "CURVE"))
+
+    rail_objects = occluder_objects
 
     def triangles(self, objects):
-        """World-space triangles (vertices, triangles) of mesh objects (modifiers not applied)."""
-        return self.io.mesh_triangles(objects)
+        """World-space triangles (vertices, triangles) of mesh objects (modifiers not applied).  A curve named
+        in the job is an error; a collection's curves are left out."""
+        meshes = [o for o in objects if o.type == "MESH"]
+        if len(meshes) < len(objects):
+            curves = [o.name for o in objects if o.type != "MESH"]
+            if not getattr(objects, "from_collection", False) or not meshes:
+                raise self._error(f"job objects: {', '.join(curves)} {'is' if len(curves) == 1 else 'are'} not "
+                                  "a mesh (occluders and surfaces need faces)")
+        return self.io.mesh_triangles(meshes)
+
+    def edges(self, objects):
+        """World-space (vertices (V, 3), edges (E, 2)) of curves (as Blender evaluates them) and of meshes'
+        edges, for a rail region (scene_io.mesh_edges; an object without edges is an error naming it)."""
+        return self.io.mesh_edges(objects, "job region rail")
 
     def occluder(self, vertices, triangles, ignore_near):
         """Inside Blender, occlusion goes through mathutils.bvhtree (blender_addon/occlusion.py)."""
@@ -175,6 +210,29 @@ class SceneAdapter:
         keys = ("name", "seed", "evaluations", "generations", "seconds", "wall_seconds", "success", "message")
         return {k: record[k] for k in keys if k in record and record[k] is not None}
 
+    @staticmethod
+    def _analyses(outcome) -> dict:
+        """The report's n_minus_one and mounting as the add-on stores them: batch's numbers, the N − 1 part with
+        the add-on's detail (each lost camera's worst sigma_max and name, the camera that matters most)."""
+        from core.analysis import network_analyses
+
+        report = outcome.report
+        out = copy.deepcopy({k: report[k] for k in ("n_minus_one", "mounting") if k in report})  # report untouched
+        if "n_minus_one" in out:
+            cams = outcome.cameras
+            rotation = np.array([c["rotation"] for c in cams])
+            center = np.array([c["center"] for c in cams])
+            job = outcome.job
+            intrinsics = [c.get("intrinsics", job.intrinsics) for c in cams] if report["command"] == "evaluate" \
+                else job.intrinsics
+            detail = network_analyses(job.model, rotation, center, intrinsics, detail=True)["n_minus_one"]
+            names = [c["name"] for c in cams]
+            for entry, mine in zip(out["n_minus_one"]["lost"], detail["lost"]):
+                entry.update(sigma_max=mine["sigma_max"], name=names[entry["camera"] - 1])
+            out["n_minus_one"].update(most_important=detail["most_important"], worst_sigma_max=detail["worst_sigma_max"],
+                                      most_important_name=names[detail["most_important"] - 1])
+        return out
+
     def result_writer(self, outcome, folder) -> None:
         """Draw the result as the add-on does (cameras, ellipsoids) and save a copy as result.blend."""
         io = self.io
@@ -182,13 +240,18 @@ class SceneAdapter:
         kw = {"ellipsoid_k": job.ellipsoid_k, **getattr(self, "target_settings", {})}
         if job.ellipsoid_exaggeration is not None:
             kw.update(exaggeration_auto=False, exaggeration=job.ellipsoid_exaggeration)
-        run = io.Run(command=outcome.report["command"], settings=self.settings(**kw), targets=job.targets,
+        report = outcome.report
+        run = io.Run(command=report["command"], settings=self.settings(**kw), targets=job.targets,
                      model=job.model, result=outcome.result, intrinsics=job.intrinsics,
                      template=getattr(self, "template", None), target_objects=getattr(self, "target_objects", []),
-                     sphere=job.sphere, record=self._record(outcome.report.get("optimiser", {})))
+                     sphere=job.sphere, record=self._record(report.get("optimiser", {})),
+                     free_orientation=bool(getattr(job, "free_orientation", False)),
+                     analyses=self._analyses(outcome))
+        if "fewest" in report:
+            run.fewest = io.id_safe(dict(report["fewest"], count=report["fewest"]["count"] or 0))
         if run.command == "optimise":
-            run.cameras = [io.PlacedCamera(c["name"], c["rotation"], c["center"], c.get("alpha"), c.get("beta"))
-                           for c in outcome.cameras]
+            run.cameras = [io.PlacedCamera(c["name"], c["rotation"], c["center"], c.get("alpha"), c.get("beta"),
+                                           c.get("params")) for c in outcome.cameras]
         else:
             run.user_cameras = [c["object"] for c in outcome.cameras if "object" in c]
         io.write_result(self.scene, run)

@@ -39,18 +39,21 @@ class Progress:
     unobservable = 0
     started = 0.0
     method = ""
-    kind = "accuracy"            # accuracy: (unobservable, value); stereo: (infeasible?, objective or penalty)
+    kind = "accuracy"            # accuracy, fewest: (unobservable, value); stereo: (infeasible?, objective or penalty)
+    count = 0                    # fewest: the camera count being optimised
+    n_max = 0
 
     @classmethod
     def start(cls, method: str, kind: str = "accuracy"):
         cls.running, cls.cancel_requested = True, False
-        cls.generation = cls.evaluations = cls.unobservable = 0
+        cls.generation = cls.evaluations = cls.unobservable = cls.count = cls.n_max = 0
         cls.best, cls.started, cls.method, cls.kind = float("inf"), time.perf_counter(), method, kind
 
     @classmethod
     def update(cls, opt):
         cls.generation, cls.evaluations = opt.nit, opt.nfev
         cls.best, cls.unobservable = opt.best_value, (opt.best_unobs if opt.best_x is not None else 0)
+        cls.count, cls.n_max = getattr(opt, "count", 0), getattr(opt, "n_max", 0)
 
     @classmethod
     def stop(cls):
@@ -70,13 +73,16 @@ class Progress:
 
     @classmethod
     def rows(cls) -> list[tuple[str, str]]:
-        return [("optimiser", cls.method), ("generation", f"{cls.generation}"), ("best", cls._best(False)),
-                ("evaluations", f"{cls.evaluations}"),
-                ("time", f"{time.perf_counter() - cls.started:.1f} s")]
+        rows = [("optimiser", cls.method)]
+        if cls.kind == "fewest":
+            rows.append(("cameras", f"{cls.count or '…'} (n max {cls.n_max or '…'})"))
+        return rows + [("generation", f"{cls.generation}"), ("best", cls._best(False)),
+                       ("evaluations", f"{cls.evaluations}"),
+                       ("time", f"{time.perf_counter() - cls.started:.1f} s")]
 
     @classmethod
     def text(cls) -> str:
-        what = "stereo " if cls.kind == "stereo" else ""
+        what = {"stereo": "stereo ", "fewest": f"{cls.count} cameras, " if cls.count else ""}.get(cls.kind, "")
         return (f"camnet {what}{cls.method}: generation {cls.generation}, best {cls._best(True)}, "
                 f"{cls.evaluations} evaluations, {time.perf_counter() - cls.started:.1f} s")
 
@@ -118,7 +124,10 @@ class _SettingsOperator:
 
 
 class _AccuracyRun:
-    """Accuracy: cameras on the viewing sphere, one optimiser generation per step."""
+    """Accuracy: cameras in the search space (the viewing sphere or a region), one optimiser generation per
+    step.  Judged by the whole network or, with lose_one, by its worst case after losing any one camera
+    (core.analysis.LoseOneCamera); with fewest, core.analysis.FewestSearch steps through the counts instead
+    (as batch's "fewest", which ignores lose_one)."""
 
     kind = "accuracy"
 
@@ -126,34 +135,72 @@ class _AccuracyRun:
         make_optimiser = _optimiser_factory(s.optimiser)
         self.operator, self.s = operator, s
         self.inputs = scene_io.optimise_inputs(context.scene, context.view_layer, s)
-        self.opt = make_optimiser(self.inputs.problem, s.optimiser, seed=s.seed,
-                                  max_evaluations=s.max_evaluations or None, max_seconds=s.max_seconds or None)
+        problem = self.inputs.problem
+        budget = dict(max_evaluations=s.max_evaluations or None, max_seconds=s.max_seconds or None)
+        if s.fewest:
+            from .core.analysis import FewestSearch
+
+            self.kind = "fewest"
+            self.opt = FewestSearch(problem, s.fewest_sigma, s.fewest_n_max, s.optimiser, seed=s.seed,
+                                    full_curve=s.fewest_full_curve, **budget)
+            self.opt.optimiser            # the first count's optimiser now: a bad budget is reported at once
+        else:
+            target = problem
+            if s.lose_one:
+                from .core.analysis import LoseOneCamera
+
+                target = LoseOneCamera(problem)
+            self.opt = make_optimiser(target, s.optimiser, seed=s.seed, **budget)
 
     def finish(self, context, wall_start: float):
+        from .core.placement import ViewingSphere
+
         op, s, inputs, opt = self.operator, self.s, self.inputs, self.opt
-        res = opt.result()
-        if res.x is None:
-            op.report({"ERROR"}, "Optimiser: it evaluated no network (raise max evaluations or max seconds)")
-            return {"CANCELLED"}
         problem = inputs.problem
-        result = problem.result(res.x)
-        rotation, center = problem.network(res.x)
-        xs = np.asarray(res.x).reshape(problem.count, 2)
-        cameras = [scene_io.PlacedCamera(f"camnet camera {i + 1}", rotation[i], center[i], xs[i, 0], xs[i, 1])
+        fewest = None
+        if s.fewest:
+            fewest = opt.result()
+            best = opt.best_row()
+            problem = type(problem)(problem.model, problem.sphere, best.count, problem.intrinsics,
+                                    problem.free_orientation)
+            x = best.x
+            record = {"name": s.optimiser, "seed": s.seed, "evaluations": int(opt.nfev), "generations": int(opt.nit),
+                      "message": fewest.message, "judged_by": "max_eigenvalue, for the fewest cameras"}
+        else:
+            res = opt.result()
+            if res.x is None:
+                op.report({"ERROR"}, "Optimiser: it evaluated no network (raise max evaluations or max seconds)")
+                return {"CANCELLED"}
+            x = res.x
+            record = {"name": res.method, "seed": s.seed, "evaluations": int(res.nfev), "generations": int(res.nit),
+                      "seconds": float(res.seconds), "success": bool(res.success), "message": res.message,
+                      "judged_by": "worst case after losing any one camera" if s.lose_one else "the whole network"}
+        record["wall_seconds"] = time.perf_counter() - wall_start
+        result = problem.result(x)
+        rotation, center = problem.network(x)
+        xs = np.asarray(x, dtype=float).reshape(problem.count, problem.group_size)
+        on_sphere = isinstance(problem.sphere, ViewingSphere) and not problem.free_orientation
+        names = [f"camnet camera {i + 1}" for i in range(problem.count)]
+        cameras = [scene_io.PlacedCamera(names[i], rotation[i], center[i], xs[i, 0] if on_sphere else None,
+                                         xs[i, 1] if on_sphere else None, xs[i].tolist())
                    for i in range(problem.count)]
-        record = {"name": res.method, "seed": s.seed, "evaluations": int(res.nfev), "generations": int(res.nit),
-                  "seconds": float(res.seconds), "wall_seconds": time.perf_counter() - wall_start,
-                  "success": bool(res.success), "message": res.message}
+        analyses = scene_io.network_analyses(inputs.model, rotation, center, inputs.intrinsics, s, names)
         run = scene_io.Run("optimise", s, inputs.targets, inputs.model, result, intrinsics=inputs.intrinsics,
-                           template=inputs.template, cameras=cameras, sphere=inputs.sphere, record=record,
-                           target_objects=inputs.target_objects)
+                           template=inputs.template, cameras=cameras, sphere=problem.sphere, record=record,
+                           target_objects=inputs.target_objects, free_orientation=problem.free_orientation,
+                           analyses=analyses, fewest=scene_io.fewest_numbers(fewest) if fewest is not None else None)
         scene_io.write_result(context.scene, run)
-        if result.unobservable:
+        if fewest is not None and fewest.count is None:
+            op.report({"WARNING"}, f"camnet: {fewest.message}; drew the best network found ({problem.count} cameras)")
+        elif result.unobservable:
             op.report({"WARNING"}, f"camnet: no feasible network found: {result.unobservable} of "
-                                   f"{len(inputs.targets)} targets unobservable ({res.message})")
+                                   f"{len(inputs.targets)} targets unobservable ({record['message']})")
+        elif fewest is not None:
+            op.report({"INFO"}, f"camnet: {fewest.message}; {result.criterion} = {result.value:.4g} "
+                                f"({record['evaluations']} evaluations)")
         else:
             op.report({"INFO"}, f"camnet: {result.criterion} = {result.value:.4g} with {problem.count} cameras "
-                                f"({res.nfev} evaluations, {res.seconds:.1f} s)")
+                                f"({record['evaluations']} evaluations, {record['seconds']:.1f} s)")
         return {"FINISHED"}
 
 
@@ -401,8 +448,10 @@ class CAMNET_OT_evaluate(_SettingsOperator, Operator):
                                  "Method to Accuracy, or use Optimise")
             inputs = scene_io.evaluate_inputs(context.scene, context.view_layer, s)
             result = scene_io.evaluate(inputs)
+            analyses = scene_io.network_analyses(inputs.model, inputs.rotation, inputs.center, inputs.intrinsics, s,
+                                                 [c.name for c in inputs.cameras])
             run = scene_io.Run("evaluate", s, inputs.targets, inputs.model, result, user_cameras=inputs.cameras,
-                               target_objects=inputs.target_objects)
+                               target_objects=inputs.target_objects, analyses=analyses)
             scene_io.write_result(context.scene, run)
         except InputError as exc:
             self.report({"ERROR"}, str(exc))

@@ -129,6 +129,11 @@ def _status(layout, context, props, width):
     else:
         count, meshes, cameras = scene_io.count_targets(scene, context.view_layer, settings)
         layout.label(text=f"{count} targets on {meshes} mesh{'es' if meshes != 1 else ''}", icon="PIVOT_INDIVIDUAL")
+        if props.fewest:
+            _wrapped(layout, f"Optimise: the fewest cameras (2–{props.fewest_n_max}) for σ ≤ "
+                             f"{scene_io.scene_length(settings.fewest_sigma, scene)}", width, icon="OUTLINER_OB_CAMERA")
+        elif props.lose_one:
+            _wrapped(layout, "Optimise judges by the loss of any one camera", width, icon="MOD_PHYSICS")
         if cameras:
             _wrapped(layout, f"{cameras} camera{'s' if cameras != 1 else ''} selected: Evaluate judges "
                              f"{'them' if cameras != 1 else 'it'}; Optimise wants only meshes selected", width,
@@ -187,10 +192,21 @@ def _draw_result(layout, scene, width=40):
     if d.get("command") == "optimise":
         o = d.get("optimiser", {})
         row("cameras", f"{len(cams)} placed")
+        space = d.get("search_space", {})
+        if space:
+            where = PLACEMENT_LABELS.get(space.get("kind"), space.get("kind", ""))
+            row("placement", f"{where}, {'free' if space.get('orientation') == 'free' else 'aimed'}")
+        if str(o.get("judged_by", "")).startswith("worst case"):
+            row("judged by", "losing any one")
         row("evaluations", f"{o.get('evaluations', 0)}")
         row("time", f"{o.get('wall_seconds', 0):.1f} s")
     else:
         row("cameras", f"{len(cams)} judged")
+    if "fewest" in d:
+        _draw_fewest(box, d["fewest"], length, width)
+    if "n_minus_one" in d or "mounting" in d:
+        _draw_robustness(box, d, length, width)
+    col = box.column(align=True)
     col.separator()
     row("ellipsoid k", f"{d.get('k', 1):g}")
     row("exaggeration", f"×{d.get('exaggeration', 1):.4g}{' (auto)' if d.get('exaggeration_auto') else ''}")
@@ -230,7 +246,9 @@ class VIEW3D_PT_camnet_cameras(_CamnetPanel, Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         s = context.scene.camnet
-        layout.prop(s, "count")
+        row = layout.row()
+        row.active = not s.fewest
+        row.prop(s, "count")
         layout.prop(s, "intrinsics_source")
         if s.intrinsics_source == "TEMPLATE":
             layout.prop(s, "template_camera")
@@ -247,23 +265,95 @@ class VIEW3D_PT_camnet_cameras(_CamnetPanel, Panel):
             layout.prop(s, "camera_collection", text="Collection")
 
 
-class VIEW3D_PT_camnet_sphere(_CamnetPanel, Panel):
-    bl_label = "Viewing sphere"
+PLACEMENT_HINTS = {
+    "BOX": "Cameras anywhere inside the mesh's world bounding box (axis-aligned, from its vertices).",
+    "VOLUME": "Cameras anywhere inside the closed mesh(es).",
+    "SURFACE": "Cameras on the faces of the mesh(es).",
+    "RAIL": "Cameras on the curve(s) as Blender draws them, or on a mesh's edges.",
+}
+
+
+class VIEW3D_PT_camnet_placement(_CamnetPanel, Panel):
+    bl_label = "Placement"
     bl_parent_id = "VIEW3D_PT_camnet"
     poll = _method_poll("ACCURACY")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _props(self.layout)
         s = context.scene.camnet
-        layout.prop(s, "center_source")
-        if s.center_source == "OBJECT":
-            layout.prop(s, "center_object", text="Object")
-        layout.prop(s, "radius")
+        layout.prop(s, "placement")
+        if s.placement == "SPHERE":
+            layout.prop(s, "center_source")
+            if s.center_source == "OBJECT":
+                layout.prop(s, "center_object", text="Object")
+            layout.prop(s, "radius")
+            col = layout.column(align=True)
+            col.prop(s, "alpha_min")
+            col.prop(s, "alpha_max")
+        else:
+            if s.placement in scene_io.MULTI_OBJECT:
+                layout.prop(s, "region_source")
+            if s.placement in scene_io.MULTI_OBJECT and s.region_source == "COLLECTION":
+                layout.prop(s, "region_collection")
+            else:
+                layout.prop(s, "region_object")
+            width = _chars(context)
+            try:
+                text = scene_io.placement_summary(context.scene, properties.settings_from(context.scene))
+                _wrapped(layout, f"{PLACEMENT_HINTS[s.placement]} {text}", width, icon="INFO")
+            except InputError as exc:
+                col = layout.column()
+                col.alert = True
+                _wrapped(col, str(exc), width, icon="ERROR")
+        layout.prop(s, "orientation")
+        if s.orientation == "AIM" and s.placement != "SPHERE":
+            layout.prop(s, "aim_source")
+            if s.aim_source == "OBJECT":
+                layout.prop(s, "aim_object", text="Object")
+
+
+class VIEW3D_PT_camnet_fewest(_CamnetPanel, Panel):
+    bl_label = "Fewest cameras"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.camnet, "fewest", text="")
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        layout.active = s.fewest
+        layout.prop(s, "fewest_sigma")
+        layout.prop(s, "fewest_n_max")
+        layout.prop(s, "fewest_full_curve")
+        _wrapped(layout, "Optimise tries 2, 3, … cameras and places the fewest whose every target's σ is within "
+                         "the required σ (Cameras' count is not used).", _chars(context))
+
+
+class VIEW3D_PT_camnet_robustness(_CamnetPanel, Panel):
+    bl_label = "Robustness"
+    bl_parent_id = "VIEW3D_PT_camnet"
+    poll = _method_poll("ACCURACY")
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = _props(self.layout)
+        s = context.scene.camnet
+        row = layout.row()
+        row.active = not s.fewest
+        row.prop(s, "lose_one")
+        if s.fewest:
+            layout.label(text="(not used with Fewest cameras)")
+        layout.prop(s, "mounting")
         col = layout.column(align=True)
-        col.prop(s, "alpha_min")
-        col.prop(s, "alpha_max")
+        col.active = s.mounting
+        col.prop(s, "mounting_position")
+        col.prop(s, "mounting_angle")
+        col.prop(s, "mounting_samples")
+        _wrapped(layout, "Every result with 3 or more cameras also shows the worst case after losing one camera.",
+                 _chars(context))
 
 
 class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
@@ -320,6 +410,71 @@ class VIEW3D_PT_camnet_ellipsoids(_CamnetPanel, Panel):
         row = layout.row()
         row.enabled = not s.exaggeration_auto
         row.prop(s, "exaggeration")
+
+
+PLACEMENT_LABELS = {"sphere": "sphere", "box": "box", "volume": "mesh volume", "surface": "surface", "rail": "rail"}
+
+
+def _value(v) -> str:
+    return f"{v:.4g}" if v is not None and math.isfinite(v) else "infeasible"
+
+
+def _draw_fewest(box, f, length, width):
+    """The table count → worst σ of the best network found, the counts meeting the tolerance ticked."""
+    sub = box.box()
+    sub.label(text="Fewest cameras", icon="OUTLINER_OB_CAMERA")
+    col = sub.column(align=True)
+    best = int(f.get("count", 0) or 0)
+
+    def row(left, right, icon="NONE"):
+        split = col.split(factor=0.5, align=True)
+        split.label(text=left)
+        split.label(text=right, icon=icon)
+
+    row("σ required", length(f.get("sigma_required")))
+    row("cameras", "σ worst", icon="BLANK1")
+    for r in f.get("rows", []):
+        sig = r.get("sigma_max", math.inf)
+        text = length(sig) if math.isfinite(sig) else f"infeasible ({r.get('unobservable', 0)})"
+        row(f"{r.get('count')}" + (" (placed)" if r.get("count") == best else ""), text,
+            icon="CHECKMARK" if r.get("meets") else "BLANK1")
+    if not best:
+        alert = sub.column()
+        alert.alert = True
+        _wrapped(alert, f.get("message", "no count meets the tolerance") + "; the best network found is drawn.",
+                 width - 6, icon="ERROR")
+
+
+def _draw_robustness(box, d, length, width):
+    sub = box.box()
+    sub.label(text="Robustness", icon="MOD_PHYSICS")
+    col = sub.column(align=True)
+
+    def row(label, value, alert=False):
+        split = col.split(factor=0.5, align=True)
+        split.alert = alert
+        split.label(text=label)
+        split.label(text=value)
+
+    n1 = d.get("n_minus_one")
+    if n1:
+        worst = n1.get("worst_value", math.inf)
+        row("N−1 worst", _value(worst) if math.isfinite(worst) else
+            f"infeasible ({n1.get('worst_unobservable', 0)})", alert=not math.isfinite(worst))
+        row("N−1 σ worst", length(n1.get("worst_sigma_max", math.inf)))
+        name = n1.get("most_important_name", f"camera {n1.get('most_important', '?')}")
+        _wrapped(col, f"Losing '{name}' hurts most.", width - 6, icon="INFO")
+    m = d.get("mounting")
+    if m:
+        col.separator()
+        _wrapped(col, f"Mounting error ±{length(m.get('position_tolerance', 0))}, {m.get('angle_tolerance_deg', 0):g}°, "
+                      f"{m.get('samples', 0)} draws:", width - 6)
+        row("worst", _value(m.get("worst", math.inf)), alert=not math.isfinite(m.get("worst", math.inf)))
+        row("spread (sd)", _value(m.get("spread", math.inf)))
+        row("median", _value(m.get("median", math.inf)))
+        row("p95", _value(m.get("p95", math.inf)))
+        if m.get("infeasible_fraction"):
+            row("infeasible", f"{100 * m['infeasible_fraction']:.0f}% of draws", alert=True)
 
 
 def _deg(v) -> str:
@@ -537,9 +692,10 @@ class CAMNET_addon_preferences(AddonPreferences):
 
 
 classes = (CAMNET_addon_preferences, VIEW3D_PT_camnet, VIEW3D_PT_camnet_targets, VIEW3D_PT_camnet_cameras,
-           VIEW3D_PT_camnet_sphere, VIEW3D_PT_camnet_model, VIEW3D_PT_camnet_det_objects,
+           VIEW3D_PT_camnet_placement, VIEW3D_PT_camnet_model, VIEW3D_PT_camnet_det_objects,
            VIEW3D_PT_camnet_det_search, VIEW3D_PT_camnet_stereo_room, VIEW3D_PT_camnet_stereo_pivots,
-           VIEW3D_PT_camnet_stereo_rig, VIEW3D_PT_camnet_optimiser, VIEW3D_PT_camnet_ellipsoids)
+           VIEW3D_PT_camnet_stereo_rig, VIEW3D_PT_camnet_optimiser, VIEW3D_PT_camnet_fewest,
+           VIEW3D_PT_camnet_robustness, VIEW3D_PT_camnet_ellipsoids)
 
 
 def register():

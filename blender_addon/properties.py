@@ -27,6 +27,12 @@ def _is_not_result(self, coll):
     return not coll.camnet_result.is_result
 
 
+def _is_region_object(self, obj):
+    """Box, mesh volume and surface: meshes; rail: curves and meshes (the panel filters by placement)."""
+    kinds = ("MESH", "CURVE") if self.placement == "RAIL" else ("MESH",)
+    return obj.type in kinds
+
+
 class CAMNET_PG_settings(PropertyGroup):
     """Everything a camnet run reads (Scene.camnet)."""
 
@@ -83,6 +89,61 @@ class CAMNET_PG_settings(PropertyGroup):
                              description="Smallest polar angle from the vertical (0 = straight above)")
     alpha_max: FloatProperty(name="α max (°)", default=_D.alpha_max, soft_min=0.0, soft_max=180.0,
                              description="Largest polar angle from the vertical (90 = horizon)")
+    # placement: the search space and the orientation
+    placement: EnumProperty(
+        name="Placement", default=_D.placement,
+        items=[("SPHERE", "Viewing sphere", "Cameras on a sphere around a centre, looking at it (the paper's set-up)"),
+               ("BOX", "Box", "Cameras anywhere inside the world bounding box of a mesh object (a room, a zone)"),
+               ("VOLUME", "Mesh volume", "Cameras anywhere inside a closed mesh (points outside go to its surface)"),
+               ("SURFACE", "Surface", "Cameras on the faces of mesh objects (a wall, a ceiling)"),
+               ("RAIL", "Rail", "Cameras on curves or the edges of edge-only meshes (rails, a truss; segments may "
+                                "be disconnected)")])
+    region_source: EnumProperty(
+        name="From", default=_D.region_source,
+        items=[("OBJECT", "Object", "One object"),
+               ("COLLECTION", "Collection", "Every mesh (and, for a rail, curve) of a collection")])
+    region_object: PointerProperty(name="Object", type=bpy.types.Object, poll=_is_region_object,
+                                   description="Box: a mesh whose world bounding box holds the cameras; mesh "
+                                               "volume: a closed mesh; surface: a mesh; rail: a curve or an edge mesh")
+    region_collection: PointerProperty(name="Collection", type=bpy.types.Collection, poll=_is_not_result,
+                                       description="The collection whose meshes (or curves) carry the cameras")
+    orientation: EnumProperty(
+        name="Orientation", default=_D.orientation,
+        items=[("AIM", "Aimed", "Every camera looks at the aim (on the sphere: its centre)"),
+               ("FREE", "Free", "Every camera also chooses its yaw, pitch and roll")])
+    aim_source: EnumProperty(
+        name="Aim", default=_D.aim_source,
+        items=[("AUTO", "Targets' centroid", "The cameras look at the centroid of the targets"),
+               ("OBJECT", "Object", "The cameras look at an object's location (an empty)")])
+    aim_object: PointerProperty(name="Aim object", type=bpy.types.Object,
+                                description="The object (an empty) the cameras look at")
+    # fewest cameras for a tolerance
+    fewest: BoolProperty(name="Fewest cameras", default=_D.fewest,
+                         description="Optimise searches the fewest cameras (2, 3, … up to n max) whose best network "
+                                     "measures every target within the required σ, instead of placing Cameras")
+    fewest_sigma: FloatProperty(name="Required σ", default=_D.fewest_sigma, min=0.0, subtype="DISTANCE",
+                                unit="LENGTH", precision=6, step=0.001,
+                                description="Largest 1σ allowed for every target (sigma_max, the longest semi-axis "
+                                            "of its 1σ ellipsoid)")
+    fewest_n_max: IntProperty(name="n max", default=_D.fewest_n_max, min=2, soft_max=32,
+                              description="Most cameras tried")
+    fewest_full_curve: BoolProperty(name="Whole table", default=_D.fewest_full_curve,
+                                    description="Go on to n max after the fewest count is found, for the table of σ "
+                                                "against the number of cameras (as batch does)")
+    # robustness
+    lose_one: BoolProperty(name="Judge by losing any one camera", default=_D.lose_one,
+                           description="Optimise judges a network by its worst case after losing any one camera "
+                                       "(needs 3 or more cameras)")
+    mounting: BoolProperty(name="Mounting error", default=_D.mounting,
+                           description="Report how the result's criterion varies under random mounting errors of "
+                                       "every camera (Monte Carlo)")
+    mounting_position: FloatProperty(name="Position ±", default=_D.mounting_position, min=0.0, subtype="DISTANCE",
+                                     unit="LENGTH", precision=4,
+                                     description="Each camera is displaced uniformly within ± this along each axis")
+    mounting_angle: FloatProperty(name="Angle (°)", default=_D.mounting_angle, min=0.0, max=89.9, precision=3,
+                                  description="Each camera is turned about a random axis by up to this")
+    mounting_samples: IntProperty(name="Samples", default=_D.mounting_samples, min=1, soft_max=2000,
+                                  description="Perturbed networks evaluated")
     # model
     max_incidence: FloatProperty(name="Max incidence (°)", default=_D.max_incidence, soft_min=1.0, soft_max=89.0,
                                  description="A target is seen only under an incidence angle below this")
@@ -238,7 +299,8 @@ class CAMNET_PG_result(PropertyGroup):
 
 # ----------------------------------------------------------------------------------------- settings ↔ operators
 _ID_POINTERS = {"target_collection", "template_camera", "camera_collection", "center_object", "det_collection",
-                "det_station", "stereo_room", "stereo_volume", "stereo_pivots", "occluder_collection"}
+                "det_station", "stereo_room", "stereo_volume", "stereo_pivots", "occluder_collection",
+                "region_object", "region_collection", "aim_object"}
 _LIMITS = {"min", "max", "update", "poll", "get", "set", "type"}
 
 

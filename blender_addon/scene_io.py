@@ -1,6 +1,6 @@
 """The one place that translates between Blender and camnet's core.
 
-Blender scene → core types (targets, intrinsics, camera networks, the model and the viewing sphere), and core
+Blender scene → core types (targets, intrinsics, camera networks, the model and the search space), and core
 results → Blender data (a result collection holding cameras and ellipsoids, with the numbers stored on it).
 Nothing here draws UI or runs an optimiser: the operators do that, and batch mode inside Blender (``blender -b
 scene.blend --python batch/run.py``) calls these same functions, so the panel and ``blender -b`` cannot
@@ -80,6 +80,25 @@ class Settings:
     radius: float = 2.0
     alpha_min: float = 0.0
     alpha_max: float = 80.0
+    # where the cameras may be (the search space) and where they look
+    placement: str = "SPHERE"                # SPHERE | BOX | VOLUME | SURFACE | RAIL
+    region_source: str = "OBJECT"            # volume, surface and rail: OBJECT | COLLECTION
+    region_object: str = ""                  # box: a mesh (its world bounds); volume: a closed mesh; surface: a
+                                             # mesh; rail: a curve or an edge mesh
+    region_collection: str = ""              # volume, surface and rail from a collection's meshes (rail: and curves)
+    orientation: str = "AIM"                 # AIM (look at the aim / the sphere's centre) | FREE (yaw, pitch, roll)
+    aim_source: str = "AUTO"                 # regions: AUTO (the targets' centroid) | OBJECT
+    aim_object: str = ""
+    # the questions users ask: fewest cameras for a tolerance, robustness to losing one, mounting error
+    fewest: bool = False                     # Optimise searches the fewest cameras meeting fewest_sigma
+    fewest_sigma: float = 5e-5               # required 1σ (sigma_max of every target), scene units
+    fewest_n_max: int = 8
+    fewest_full_curve: bool = True           # go on to n max for the whole table (batch's default)
+    lose_one: bool = False                   # judge networks by their worst case after losing any one camera
+    mounting: bool = False                   # Monte Carlo over mounting errors of the result's cameras
+    mounting_position: float = 0.002         # ± per axis, scene units
+    mounting_angle: float = 0.1              # degrees
+    mounting_samples: int = 200
     # model
     max_incidence: float = 80.0
     self_occlusion: bool = True              # the target meshes hide what is behind them (as batch does)
@@ -153,8 +172,9 @@ class OptimiseInputs:
     intrinsics: core.Intrinsics
     template: object | None              # the template camera object (None for typed-in intrinsics)
     model: core.AccuracyModel
-    sphere: core.ViewingSphere
+    sphere: object                       # the search space: a ViewingSphere or a core.placement region
     problem: core.AccuracyProblem
+    region_objects: list = field(default_factory=list)   # the objects the region was read from
 
 
 @dataclass
@@ -173,8 +193,9 @@ class PlacedCamera:
     name: str
     rotation: np.ndarray
     center: np.ndarray
-    alpha: float | None = None
+    alpha: float | None = None           # on a viewing sphere, aimed at its centre
     beta: float | None = None
+    params: list | None = None           # the optimiser's variables of this camera (region, orientation)
 
 
 @dataclass
@@ -190,9 +211,12 @@ class Run:
     template: object | None = None
     cameras: list = field(default_factory=list)    # optimise: [PlacedCamera]
     user_cameras: list = field(default_factory=list)  # evaluate: the judged camera objects
-    sphere: core.ViewingSphere | None = None
+    sphere: object | None = None                   # optimise: the search space (sphere or region)
     record: dict = field(default_factory=dict)     # optimiser record
     target_objects: list = field(default_factory=list)
+    free_orientation: bool = False
+    analyses: dict = field(default_factory=dict)   # n_minus_one, mounting (core.analysis.network_analyses)
+    fewest: dict | None = None                     # the fewest-cameras table (batch's report "fewest")
 
 
 # ------------------------------------------------------------------------------------------- results (lookup)
@@ -457,6 +481,67 @@ def mesh_triangles(objects) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack(verts), np.vstack(tris)
 
 
+def _evaluated_curve_mesh(obj, depsgraph, what: str):
+    """(vertices (V, 3) local, edges (E, 2)) of a curve object as Blender evaluates it (resolution, modifiers);
+    the temporary mesh is freed again."""
+    evaluated = obj.evaluated_get(depsgraph)
+    me = evaluated.to_mesh()
+    try:
+        if me is None:
+            raise InputError(f"{what}: curve '{obj.name}' gives no geometry")
+        if len(me.polygons):
+            raise InputError(f"{what}: curve '{obj.name}' has a bevel, an extrusion or a filled 2D shape (its "
+                             f"evaluated mesh has {len(me.polygons)} faces); set its Geometry > Extrude and Bevel "
+                             "Depth to 0 (and Shape to 3D) to use it as a rail")
+        n, k = len(me.vertices), len(me.edges)
+        co = np.empty(3 * n)
+        me.vertices.foreach_get("co", co)
+        ed = np.empty(2 * k, dtype=np.int64)
+        me.edges.foreach_get("vertices", ed)
+    finally:
+        evaluated.to_mesh_clear()
+    return co.reshape(n, 3), ed.reshape(k, 2)
+
+
+def mesh_edges(objects, what: str = "Rail") -> tuple[np.ndarray, np.ndarray]:
+    """World-space (vertices (V, 3), edges (E, 2)) of curve and mesh objects, for a rail region.
+
+    A curve is read as Blender evaluates it (its resolution and modifiers: ``evaluated_get(...).to_mesh()``,
+    freed again), so a Bézier is the polyline Blender draws; it must have no bevel, extrusion or fill.  A mesh
+    gives every edge as stored (modifiers not applied, as for targets); an edge-only mesh is a rail, a truss
+    or a set of disconnected segments.  Raises InputError naming an object with no edges."""
+    depsgraph = None
+    verts, edges, offset = [], [], 0
+    for obj in objects:
+        if obj.type == "CURVE":
+            if depsgraph is None:
+                depsgraph = bpy.context.evaluated_depsgraph_get()
+            co, ed = _evaluated_curve_mesh(obj, depsgraph, what)
+            kind = "curve"
+        elif obj.type == "MESH":
+            me = obj.data
+            co = np.empty(3 * len(me.vertices))
+            me.vertices.foreach_get("co", co)
+            co = co.reshape(-1, 3)
+            ed = np.empty(2 * len(me.edges), dtype=np.int64)
+            me.edges.foreach_get("vertices", ed)
+            ed = ed.reshape(-1, 2)
+            kind = "mesh"
+        else:
+            raise InputError(f"{what}: '{obj.name}' is a {obj.type.lower()}, not a curve or a mesh")
+        if len(ed) == 0:
+            raise InputError(f"{what}: {kind} '{obj.name}' has no edges" +
+                             (" (a curve needs at least two points)" if kind == "curve" else
+                              " (draw the rail as connected vertices, or use a curve)"))
+        m = np.array(obj.matrix_world, dtype=float)
+        verts.append(co @ m[:3, :3].T + m[:3, 3])
+        edges.append(ed + offset)
+        offset += len(co)
+    if not verts:
+        raise InputError(f"{what}: no curve or mesh object given")
+    return np.vstack(verts), np.vstack(edges)
+
+
 def occluder_from_objects(objects, targets: core.Targets):
     """mathutils.bvhtree over the objects' triangles; hits within 1e-6 of the scene's size of a target are
     ignored (the spec), the scene being the bounding box of the targets and the meshes."""
@@ -509,6 +594,173 @@ def sphere_from_settings(settings: Settings, targets: core.Targets) -> core.View
                               alpha_min=settings.alpha_min, alpha_max=settings.alpha_max)
 
 
+PLACEMENTS = {"SPHERE": "viewing sphere", "BOX": "box", "VOLUME": "mesh volume", "SURFACE": "surface",
+              "RAIL": "rail"}
+MULTI_OBJECT = ("VOLUME", "SURFACE", "RAIL")     # placements that may come from a collection
+
+
+def aim_from_settings(settings: Settings, targets: core.Targets) -> np.ndarray:
+    """The point a region's cameras look at: the targets' centroid (auto) or an object's world location."""
+    if settings.aim_source == "AUTO":
+        return np.asarray(targets.centroid, dtype=float)
+    if settings.aim_source == "OBJECT":
+        obj = _object_named(settings.aim_object, "Placement aim")
+        return np.array(obj.matrix_world.translation, dtype=float)
+    raise InputError(f"Placement aim: aim_source must be AUTO or OBJECT, got {settings.aim_source!r}")
+
+
+def region_objects(scene, settings: Settings) -> list:
+    """The objects the region is read from (none for the sphere); raises InputError naming what is missing or
+    of the wrong kind.  A collection gives its meshes (and, for a rail, curves), camnet's own objects left out."""
+    kind = settings.placement
+    if kind == "SPHERE":
+        return []
+    if kind not in PLACEMENTS:
+        raise InputError(f"Placement: placement must be one of {', '.join(PLACEMENTS)}, got {kind!r}")
+    what = f"Placement {PLACEMENTS[kind]}"
+    types = ("MESH", "CURVE") if kind == "RAIL" else ("MESH",)
+    noun = "a curve or a mesh" if kind == "RAIL" else "a mesh"
+    if kind in MULTI_OBJECT and settings.region_source == "COLLECTION":
+        coll = _collection(settings.region_collection, what)
+        own = result_objects(scene)
+        objs = [o for o in coll.all_objects if o.type in types and o not in own]     # batch's order
+        if not objs:
+            raise InputError(f"{what}: collection '{coll.name}' holds no {' or '.join(t.lower() for t in types)} object")
+        return objs
+    if kind in MULTI_OBJECT and settings.region_source != "OBJECT":
+        raise InputError(f"{what}: region_source must be OBJECT or COLLECTION, got {settings.region_source!r}")
+    obj = _object_named(settings.region_object, what)
+    if obj.type not in types:
+        raise InputError(f"{what}: '{obj.name}' is a {obj.type.lower()}, not {noun}")
+    return [obj]
+
+
+def world_bounds(obj, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """The axis-aligned world bounds (lo, hi) of a mesh's vertices (its transform applied, modifiers not)."""
+    v = world_vertices(obj, what)
+    return v.min(axis=0), v.max(axis=0)
+
+
+def region_from_settings(scene, settings: Settings, targets: core.Targets):
+    """(search space, objects read): the viewing sphere, or a box (a mesh's world bounds), a mesh volume
+    (inside a closed mesh), a surface (mesh faces) or a rail (curves and edge meshes), aimed at
+    :func:`aim_from_settings`.  The core region checks what it is given; its message is prefixed with the
+    placement."""
+    from .core import placement
+
+    if settings.orientation not in ("AIM", "FREE"):
+        raise InputError(f"Placement: orientation must be AIM or FREE, got {settings.orientation!r}")
+    kind = settings.placement
+    objects = region_objects(scene, settings)
+    if kind == "SPHERE":
+        return sphere_from_settings(settings, targets), objects
+    what = f"Placement {PLACEMENTS[kind]}"
+    aim = aim_from_settings(settings, targets)
+    names = ", ".join(f"'{o.name}'" for o in objects)
+    try:
+        if kind == "BOX":
+            lo, hi = world_bounds(objects[0], what)
+            return placement.BoxRegion(tuple(lo.tolist()), tuple(hi.tolist()), aim=aim), objects
+        if kind == "VOLUME":
+            # one closed part per object, united (as batch reads {"volume": {"objects": [...]}})
+            pieces = [mesh_triangles([o]) for o in objects]
+            empty = [o.name for o, (_, t) in zip(objects, pieces) if len(t) == 0]
+            if empty:
+                raise InputError(f"{what}: mesh '{empty[0]}' has no faces, so it encloses no volume")
+            offsets = np.cumsum([0] + [len(v) for v, _ in pieces])
+            v = np.vstack([v for v, _ in pieces])
+            t = np.vstack([t + o for (_, t), o in zip(pieces, offsets)])
+            parts = np.concatenate([np.full(len(t), i) for i, (_, t) in enumerate(pieces)])
+            return placement.VolumeRegion(v, t, aim=aim, name=names, parts=parts), objects
+        if kind == "SURFACE":
+            v, t = mesh_triangles(objects)
+            if len(t) == 0:
+                raise InputError(f"{what}: {names} {'has' if len(objects) == 1 else 'have'} no faces")
+            return placement.SurfaceRegion(v, t, aim=aim, name=names), objects
+        v, e = mesh_edges(objects, what)
+        return placement.RailRegion.from_edges(v, e, aim=aim, name=names), objects
+    except InputError as exc:
+        message = str(exc)
+        if message.startswith("Placement"):
+            raise
+        named = any(f"'{o.name}'" in message or o.name in message for o in objects)
+        raise InputError(f"{what}{'' if named else ' ' + names}: {message}") from None
+
+
+def placement_summary(scene, settings: Settings) -> str:
+    """A short line on what the region's objects give (for the panel; cheap: no curve is evaluated, no region
+    built), or the InputError Optimise would report for a missing object or one of the wrong kind."""
+    objects = region_objects(scene, settings)
+    kind = settings.placement
+    what = f"Placement {PLACEMENTS[kind]}"
+    if kind == "BOX":
+        lo, hi = world_bounds(objects[0], what)
+        return "Size " + " × ".join(scene_length(float(v), scene) for v in hi - lo) + "."
+    if kind in ("VOLUME", "SURFACE"):
+        faces = sum(len(o.data.polygons) for o in objects)
+        if not faces:
+            raise InputError(f"{what}: {', '.join(repr(o.name) for o in objects)} "
+                             f"{'has' if len(objects) == 1 else 'have'} no faces")
+        return f"{faces} face{'s' if faces != 1 else ''} on {len(objects)} mesh{'es' if len(objects) != 1 else ''}."
+    parts = []
+    for obj in objects:
+        if obj.type == "CURVE":
+            n = sum(len(sp.points) + len(sp.bezier_points) for sp in obj.data.splines)
+            if n < 2:
+                raise InputError(f"{what}: curve '{obj.name}' has no edges (a curve needs at least two points)")
+            parts.append(f"{len(obj.data.splines)} spline{'s' if len(obj.data.splines) != 1 else ''}")
+        else:
+            if not len(obj.data.edges):
+                raise InputError(f"{what}: mesh '{obj.name}' has no edges")
+            parts.append(f"{len(obj.data.edges)} edge{'s' if len(obj.data.edges) != 1 else ''}")
+    return ", ".join(parts) + "."
+
+
+def _fewest_checks(settings: Settings) -> None:
+    if not (math.isfinite(settings.fewest_sigma) and settings.fewest_sigma > 0):
+        raise InputError(f"Fewest cameras: the required σ must be a positive length, got {settings.fewest_sigma!r}")
+    if settings.fewest_n_max < 2:
+        raise InputError(f"Fewest cameras: n max must be at least 2 (two cameras triangulate), got "
+                         f"{settings.fewest_n_max}")
+
+
+def mounting_spec(settings: Settings) -> dict | None:
+    """Batch's "mounting" job key from the settings (None when off); raises InputError for bad tolerances."""
+    if not settings.mounting:
+        return None
+    p, a, n = settings.mounting_position, settings.mounting_angle, settings.mounting_samples
+    if not (math.isfinite(p) and p >= 0):
+        raise InputError(f"Robustness: the mounting position tolerance must be ≥ 0, got {p!r}")
+    if not (math.isfinite(a) and 0 <= a < 90):
+        raise InputError(f"Robustness: the mounting angle tolerance must be in [0, 90) degrees, got {a!r}")
+    if n < 1:
+        raise InputError(f"Robustness: mounting samples must be at least 1, got {n}")
+    return {"position": float(p), "angle": float(a), "samples": int(n), "seed": 0}
+
+
+def network_analyses(model, rotation, center, intrinsics, settings: Settings, names) -> dict:
+    """N − 1 (3+ cameras) and, when on, the mounting-error sensitivity of a network: batch's numbers
+    (core.analysis.network_analyses, as batch reports them) with, per lost camera, its name and the worst
+    target's sigma_max, and the camera that matters most (``most_important``, from 1, and its name)."""
+    from .core.analysis import network_analyses as analyse
+
+    out = analyse(model, rotation, center, intrinsics, mounting_spec(settings), detail=True)
+    n1 = out.get("n_minus_one")
+    if n1 is not None:
+        for entry in n1["lost"]:
+            entry["name"] = names[entry["camera"] - 1]
+        n1["most_important_name"] = names[n1["most_important"] - 1]
+    return out
+
+
+def fewest_numbers(fewest) -> dict:
+    """The fewest-cameras table as stored on the result: batch's report entry, with count 0 when no count up
+    to n max meets the tolerance (and sigma_max inf where a count's best network is infeasible)."""
+    d = fewest.to_json()
+    d["count"] = 0 if d["count"] is None else int(d["count"])
+    return id_safe(d)
+
+
 def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
     """Read and validate everything Optimise needs (raises InputError); the scene is not changed."""
     view_layer.update()  # matrix_world of objects moved by a script since the last depsgraph update
@@ -516,10 +768,16 @@ def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
     targets = targets_from_objects(meshes, settings)
     intrinsics, template = intrinsics_from_settings(settings, scene)
     model = model_from_settings(settings, targets, meshes)
-    sphere = sphere_from_settings(settings, targets)
-    problem = core.AccuracyProblem(model, sphere, settings.count, intrinsics)
+    region, objects = region_from_settings(scene, settings, targets)
+    if settings.fewest:
+        _fewest_checks(settings)
+    elif settings.lose_one and settings.count < 3:
+        raise InputError(f"Robustness: judging by the loss of any one camera needs at least 3 cameras, got "
+                         f"{settings.count}")
+    mounting_spec(settings)
+    problem = core.AccuracyProblem(model, region, settings.count, intrinsics, settings.orientation == "FREE")
     problem.check_reachable()
-    return OptimiseInputs(targets, meshes, intrinsics, template, model, sphere, problem)
+    return OptimiseInputs(targets, meshes, intrinsics, template, model, region, problem, objects)
 
 
 def evaluate_inputs(scene, view_layer, settings: Settings) -> EvaluateInputs:
@@ -686,14 +944,54 @@ def numbers(run: Run, ell: core.Ellipsoids, colour_range) -> dict:
                            "sensor_fit": k.sensor_fit, "resolution": list(k.resolution),
                            "shift_x": k.shift_x, "shift_y": k.shift_y, "focal_px": k.focal_px}
         sp = run.sphere
-        d["sphere"] = {"center": [float(v) for v in sp.center], "radius": sp.radius,
-                       "alpha_min": sp.alpha_min, "alpha_max": sp.alpha_max}
-        d["alpha"] = [float(c.alpha) for c in run.cameras]
-        d["beta"] = [float(c.beta) for c in run.cameras]
-        d["optimiser"] = dict(run.record)
+        if isinstance(sp, core.ViewingSphere):
+            d["sphere"] = {"center": [float(v) for v in sp.center], "radius": sp.radius,
+                           "alpha_min": sp.alpha_min, "alpha_max": sp.alpha_max}
+        if sp is not None:
+            d["search_space"] = id_safe({**sp.to_json(), "orientation": "free" if run.free_orientation else "aim"})
+        if run.cameras and all(c.alpha is not None and c.beta is not None for c in run.cameras):
+            d["alpha"] = [float(c.alpha) for c in run.cameras]
+            d["beta"] = [float(c.beta) for c in run.cameras]
+        if run.cameras and all(c.params is not None for c in run.cameras):
+            d["params"] = [[float(v) for v in c.params] for c in run.cameras]
+        d["optimiser"] = id_safe(dict(run.record))
+        if run.fewest is not None:
+            d["fewest"] = id_safe(run.fewest)          # fewest_numbers(...)
     else:
         d["cameras"] = [c.name for c in run.user_cameras]
+    d.update(id_safe(run.analyses))
     return d
+
+
+def id_safe(value):
+    """A report value as ID properties hold it: numpy scalars and arrays as Python numbers and lists, None
+    (batch's "infinite" or "not defined") as inf, dict keys as strings."""
+    if isinstance(value, dict):
+        return {str(k): id_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [id_safe(v) for v in value]
+    if value is None:
+        return float("inf")
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    return value
+
+
+def _display_radius(run: Run) -> float:
+    """A length for the placed cameras' display size: the sphere's radius, else how far the cameras are from
+    the targets' centroid."""
+    radius = getattr(run.sphere, "radius", None)
+    if radius:
+        return float(radius)
+    if run.cameras:
+        far = max(float(np.linalg.norm(np.asarray(c.center) - run.targets.centroid)) for c in run.cameras)
+        if far > 0:
+            return far
+    return max(run.targets.scene_size, 1e-3)
 
 
 def _build_result(scene, command: str, fill, carried=()):
@@ -756,6 +1054,13 @@ def _plain_names(coll, carried=()) -> None:
             d["cameras"] = [renamed.get(n, n) for n in d["cameras"]]
         for rig in d.get("rigs", []):
             rig["name"] = renamed.get(rig["name"], rig["name"])
+        n1 = d.get("n_minus_one")
+        if n1 is not None:
+            for entry in n1.get("lost", []):
+                if "name" in entry:
+                    entry["name"] = renamed.get(entry["name"], entry["name"])
+            if "most_important_name" in n1:
+                n1["most_important_name"] = renamed.get(n1["most_important_name"], n1["most_important_name"])
         coll[NUMBERS_KEY] = d
 
 
@@ -779,13 +1084,16 @@ def write_result(scene, run: Run):
 
         # cameras (optimise) placed as the optimiser placed them
         if run.command == "optimise":
-            data = _camera_data(run, created, run.sphere.radius)
+            data = _camera_data(run, created, _display_radius(run))
             owned.camera_data.add().camera = data
             for cam in run.cameras:
                 obj = created.add(bpy.data.objects.new(cam.name, data))
                 obj.matrix_world = camera_matrix(cam.rotation, cam.center)
-                obj["camnet_alpha"] = float(cam.alpha)
-                obj["camnet_beta"] = float(cam.beta)
+                if cam.alpha is not None and cam.beta is not None:
+                    obj["camnet_alpha"] = float(cam.alpha)
+                    obj["camnet_beta"] = float(cam.beta)
+                if cam.params is not None:
+                    obj["camnet_params"] = [float(v) for v in cam.params]
                 _link(coll, owned, obj)
         carried_data = []
         for obj in carried:

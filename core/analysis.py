@@ -40,6 +40,126 @@ class FewestResult:
     rows: list = field(default_factory=list)
     message: str = ""
 
+    def to_json(self) -> dict:
+        """The report's "fewest" entry (sigma_max None where infeasible, count None when no count meets it)."""
+        return {"sigma_required": self.sigma_required, "count": self.count, "message": self.message,
+                "judged_by": "max_eigenvalue (sigma_max = its square root)",
+                "rows": [{"count": r.count, "sigma_max": r.sigma_max if np.isfinite(r.sigma_max) else None,
+                          "unobservable": r.unobservable, "meets": r.meets, "evaluations": r.evaluations}
+                         for r in self.rows]}
+
+
+def _check_fewest(sigma_required, n_max, n_min) -> None:
+    if not np.isfinite(sigma_required) or sigma_required <= 0:
+        raise InputError(f"required sigma must be a positive length, got {sigma_required!r}")
+    if isinstance(n_max, bool) or not float(n_max).is_integer() or n_max < max(1, n_min):
+        raise InputError(f"maximum camera count n* must be a whole number ≥ {max(1, n_min)}, got {n_max!r}")
+
+
+class FewestSearch:
+    """The step-wise form of :func:`fewest_cameras` (for the Blender add-on's modal run): each :meth:`step` is one
+    generation of the current count's optimiser; a count is finished when its optimiser is done, and the search
+    when a count meets the tolerance (or, with ``full_curve``, at ``n_max``).  ``run()`` steps to the end;
+    fewest_cameras is exactly that, so both give the same rows for the same seed.
+
+    Like an optimiser it offers ``done``, ``nfev`` and ``nit`` (totals over the counts tried), ``best_value``,
+    ``best_unobs`` and ``best_x`` (of the current count's optimiser) and ``name``; ``count`` is the count being
+    optimised and ``rows`` the counts finished.
+    """
+
+    def __init__(self, problem: AccuracyProblem, sigma_required: float, n_max: int, method: str = "default",
+                 seed: int = 0, n_min: int = 2, full_curve: bool = False, callback=None, **optimiser_options):
+        _check_fewest(sigma_required, n_max, n_min)
+        m = problem.model
+        self.problem = problem
+        self.model = AccuracyModel(m.targets, m.max_incidence, m.noise, m.propagation, "max_eigenvalue", m.occluder,
+                                   m.depth_range, m.standoff_range)
+        # occlusion does not depend on the criterion: share what the problem's model has ray-cast already
+        self.model._occlusion_cache = m._occlusion_cache
+        self.model.occlusion_stats = m.occlusion_stats
+        self.method, self.seed, self.options = method, seed, optimiser_options
+        self.n_min, self.n_max, self.full_curve, self.callback = int(n_min), int(n_max), bool(full_curve), callback
+        self.name = f"fewest cameras ({method})"
+        self.out = FewestResult(float(sigma_required), None, None)
+        self.count = self.n_min
+        self._opt = None
+        self._done_nfev = self._done_nit = 0
+        self._done = False
+
+    @property
+    def rows(self) -> list:
+        return self.out.rows
+
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    @property
+    def optimiser(self):
+        """The current count's optimiser (built at its first step)."""
+        if self._opt is None and not self._done:
+            from .optimise import make_optimiser
+
+            sub = replace(self.problem, model=self.model, count=self.count)
+            self._opt = make_optimiser(sub, self.method, seed=self.seed, **self.options)
+        return self._opt
+
+    nfev = property(lambda self: self._done_nfev + (self._opt.nfev if self._opt is not None else 0))
+    nit = property(lambda self: self._done_nit + (self._opt.nit if self._opt is not None else 0))
+    best_value = property(lambda self: self._opt.best_value if self._opt is not None else float("inf"))
+    best_unobs = property(lambda self: self._opt.best_unobs if self._opt is not None else 0)
+    best_x = property(lambda self: self._opt.best_x if self._opt is not None else None)
+
+    def step(self) -> None:
+        if self._done:
+            return
+        opt = self.optimiser
+        opt.step()
+        if not opt.done:
+            return
+        res = opt.result()
+        sigma = float(np.sqrt(res.fun)) if res.unobservable == 0 else float("inf")
+        row = CountRow(self.count, res.fun, res.unobservable, sigma, sigma <= self.out.sigma_required, res.x, res.nfev)
+        self.out.rows.append(row)
+        self._done_nfev += opt.nfev
+        self._done_nit += opt.nit
+        self._opt = None
+        if self.callback is not None:
+            self.callback(row)
+        if row.meets and self.out.count is None:
+            self.out.count, self.out.x = self.count, res.x
+            if not self.full_curve:
+                self._finish()
+                return
+        if self.count >= self.n_max:
+            self._finish()
+        else:
+            self.count += 1
+
+    def _finish(self) -> None:
+        self._done = True
+        out, s = self.out, self.out.sigma_required
+        if out.count is None:
+            best = min(out.rows, key=lambda r: (r.unobservable, r.value))
+            out.message = (f"no network of up to {self.n_max} cameras meets sigma ≤ {s:g}; the best found has "
+                           f"sigma_max {best.sigma_max:g} with {best.count} cameras")
+        else:
+            out.message = f"{out.count} cameras meet sigma ≤ {s:g}"
+
+    def result(self) -> FewestResult:
+        return self.out
+
+    def best_row(self) -> CountRow:
+        """The row whose network is the answer: the fewest count meeting the tolerance, else the best found."""
+        rows = self.out.rows
+        return next((r for r in rows if r.count == self.out.count), None) or \
+            min(rows, key=lambda r: (r.unobservable, r.value))
+
+    def run(self) -> FewestResult:
+        while not self._done:
+            self.step()
+        return self.out
+
 
 def fewest_cameras(problem: AccuracyProblem, sigma_required: float, n_max: int, method: str = "default",
                    seed: int = 0, n_min: int = 2, full_curve: bool = False, callback=None,
@@ -48,37 +168,11 @@ def fewest_cameras(problem: AccuracyProblem, sigma_required: float, n_max: int, 
 
     ``problem`` gives the targets, sphere, intrinsics and model settings (its count is ignored); the search
     judges networks by ``max_eigenvalue``.  With ``full_curve`` it goes on to ``n_max`` for the plot of accuracy
-    against the number of cameras.  ``callback(row)`` sees each count as it is done.
+    against the number of cameras.  ``callback(row)`` sees each count as it is done.  (:class:`FewestSearch`
+    is the step-wise form.)
     """
-    from .optimise import minimise
-
-    if not np.isfinite(sigma_required) or sigma_required <= 0:
-        raise InputError(f"required sigma must be a positive length, got {sigma_required!r}")
-    if isinstance(n_max, bool) or not float(n_max).is_integer() or n_max < max(1, n_min):
-        raise InputError(f"maximum camera count n* must be a whole number ≥ {max(1, n_min)}, got {n_max!r}")
-    m = problem.model
-    model = AccuracyModel(m.targets, m.max_incidence, m.noise, m.propagation, "max_eigenvalue", m.occluder,
-                          m.depth_range, m.standoff_range)
-    out = FewestResult(float(sigma_required), None, None)
-    for count in range(int(n_min), int(n_max) + 1):
-        sub = replace(problem, model=model, count=count)
-        res = minimise(sub, method, seed=seed, **optimiser_options)
-        sigma = float(np.sqrt(res.fun)) if res.unobservable == 0 else float("inf")
-        row = CountRow(count, res.fun, res.unobservable, sigma, sigma <= sigma_required, res.x, res.nfev)
-        out.rows.append(row)
-        if callback is not None:
-            callback(row)
-        if row.meets and out.count is None:
-            out.count, out.x = count, res.x
-            if not full_curve:
-                break
-    if out.count is None:
-        best = min(out.rows, key=lambda r: (r.unobservable, r.value))
-        out.message = (f"no network of up to {n_max} cameras meets sigma ≤ {sigma_required:g}; the best found has "
-                       f"sigma_max {best.sigma_max:g} with {best.count} cameras")
-    else:
-        out.message = f"{out.count} cameras meet sigma ≤ {sigma_required:g}"
-    return out
+    return FewestSearch(problem, sigma_required, n_max, method, seed, n_min, full_curve, callback,
+                        **optimiser_options).run()
 
 
 class LoseOneCamera:
@@ -189,3 +283,50 @@ def mounting_sensitivity(model: AccuracyModel, rotation, center, intrinsics, pos
     return Sensitivity(float(nominal), values, unobs, float(values.max()),
                        float(np.median(values)), float(np.percentile(values, 95)),
                        float(finite.std()) if len(finite) else float("nan"), float(np.mean(~np.isfinite(values))))
+
+
+def _finite(x):
+    return float(x) if np.isfinite(x) else None
+
+
+def network_analyses(model: AccuracyModel, rotation, center, intrinsics, mounting: dict | None = None,
+                     detail: bool = False) -> dict:
+    """What a report says of a network beyond its criterion: N − 1 (for 3+ cameras) and, when ``mounting``
+    ({"position", "angle", "samples", "seed"}) is given, the mounting-error sensitivity.
+
+    The dict is batch's report format (``n_minus_one``: worst value — None when some loss is infeasible —,
+    worst unobservable count, the value with each camera lost, cameras numbered from 1; ``mounting``: nominal,
+    worst, median, p95, spread, infeasible fraction), so the add-on and batch give the same numbers.  With
+    ``detail`` the N − 1 part also has, per lost camera, the worst target's ``sigma_max`` (None when a target
+    becomes unobservable), and ``most_important``: the camera (from 1) whose loss hurts most — by unobservable
+    count, then value — with ``worst_sigma_max``.
+    """
+    out = {}
+    rotation = np.asarray(rotation, dtype=float)
+    center = np.asarray(center, dtype=float)
+    if len(center) >= 3:
+        values, unobs = n_minus_one(model, rotation, center, intrinsics)
+        n1 = {"worst_value": float(values.max()) if np.isfinite(values).all() else None,
+              "worst_unobservable": int(unobs.max()),
+              "lost": [{"camera": i + 1, "value": _finite(v), "unobservable": int(u)}
+                       for i, (v, u) in enumerate(zip(values, unobs))]}
+        if detail:
+            m = len(center)
+            per_camera = isinstance(intrinsics, (list, tuple))
+            for i, entry in enumerate(n1["lost"]):
+                keep = [j for j in range(m) if j != i]
+                k = [intrinsics[j] for j in keep] if per_camera else intrinsics
+                r = model.evaluate_network(rotation[keep], center[keep], k)
+                entry["sigma_max"] = float(r.sigma_max.max()) if r.unobservable == 0 else None
+            worst = max(range(m), key=lambda i: (int(unobs[i]), float(values[i])))   # the first of equals
+            n1["most_important"] = worst + 1
+            n1["worst_sigma_max"] = n1["lost"][worst]["sigma_max"]
+        out["n_minus_one"] = n1
+    if mounting is not None:
+        s = mounting_sensitivity(model, rotation, center, intrinsics, mounting["position"], mounting["angle"],
+                                 mounting["samples"], mounting.get("seed", 0))
+        out["mounting"] = {"position_tolerance": mounting["position"], "angle_tolerance_deg": mounting["angle"],
+                           "samples": mounting["samples"], "nominal": _finite(s.nominal), "worst": _finite(s.worst),
+                           "median": _finite(s.median), "p95": _finite(s.p95), "spread": _finite(s.spread),
+                           "infeasible_fraction": s.infeasible_fraction}
+    return out

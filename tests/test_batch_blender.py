@@ -232,3 +232,114 @@ def test_self_occlusion_panel_equals_batch_on_suzanne(tmp_path):
     assert views["false"][1] == sum(t["views"] for t in free["targets"])
     assert views["false"][2] == free["criterion"]["unobservable"]
     assert (views["true"][1], views["true"][2]) != (views["false"][1], views["false"][2])
+
+
+RAIL_SCENE = """
+import bpy
+bpy.ops.wm.read_homefile(use_empty=True)
+sc = bpy.context.scene
+sc.render.resolution_x, sc.render.resolution_y = 1920, 1080
+g = [-0.5, 0.0, 0.5]
+me = bpy.data.meshes.new("Plate")
+me.from_pydata([(x, y, 0.0) for y in g for x in g], [], [(r * 3 + c, r * 3 + c + 1, (r + 1) * 3 + c + 1, (r + 1) * 3 + c)
+                                                         for r in range(2) for c in range(2)])
+sc.collection.objects.link(bpy.data.objects.new("Plate", me))
+cam = bpy.data.cameras.new("Camera")
+cam.lens, cam.sensor_width, cam.sensor_fit = 35.0, 36.0, "HORIZONTAL"
+sc.collection.objects.link(bpy.data.objects.new("Camera", cam))
+cu = bpy.data.curves.new("Rail", "CURVE")
+cu.dimensions = "3D"
+for pts in ([(-1.5, -1.5, 1.25), (1.5, -1.5, 1.25), (1.5, 1.5, 1.5)], [(-1.5, 1.5, 1.0), (-1.5, -0.5, 1.75)]):
+    sp = cu.splines.new("POLY")
+    sp.points.add(len(pts) - 1)
+    for i, p in enumerate(pts):
+        sp.points[i].co = (*p, 1.0)
+rail = bpy.data.objects.new("Rail", cu)
+rail.location.z = 0.25
+sc.collection.objects.link(rail)
+bpy.ops.wm.save_as_mainfile(filepath=OUT)
+"""
+
+def build_scene(script, blend):
+    """Run a scene-building script with Blender 3.4 when there is one (its .blend opens in 3.4 and 5.0; the
+    wheel's 5.0 files do not open in 3.4), else with the bpy wheel."""
+    cmd = [BLENDER, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script)] if BLENDER else \
+        [sys.executable, str(script)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and blend.exists(), p.stdout[-2000:] + p.stderr[-2000:]
+
+
+RAIL_JOB = {"method": "accuracy", "targets": {"objects": ["Plate"], "source": "vertices"}, "template_camera": "Camera",
+            "region": {"rail": {"objects": ["Rail"]}}, "count": 3,
+            "optimiser": {"name": "de-minimax", "seed": 0, "max_evaluations": 300},
+            "fewest": {"sigma": 2.5e-5, "n_max": 4}, "mounting": {"position": 0.002, "angle": 0.1, "samples": 30}}
+
+
+def test_rail_curve_fewest_and_mounting_through_the_scene(tmp_path):
+    """A job whose cameras ride a curve of the scene (SceneAdapter.edges), with fewest cameras and mounting error:
+    the wheel and Blender 3.4 agree, and result.blend holds what the add-on's panel shows (the table, N-1, the
+    mounting figures) with batch's numbers."""
+    blend = tmp_path / "rail.blend"
+    build = tmp_path / "build.py"
+    build.write_text(f"OUT = {str(blend)!r}\n" + RAIL_SCENE)
+    build_scene(build, blend)
+    (tmp_path / "job.json").write_text(json.dumps(RAIL_JOB))
+    p = wheel(["optimise", str(tmp_path / "job.json"), "--scene", str(blend), "--out", str(tmp_path / "w"), "--quiet",
+               "--no-plots"])
+    assert p.returncode == 0, p.stderr[-3000:]
+    rep = report(tmp_path / "w")
+    assert rep["search_space"]["kind"] == "rail" and rep["fewest"]["count"] == len(rep["cameras"])
+    assert "n_minus_one" in rep or len(rep["cameras"]) < 3
+    script = tmp_path / "read.py"
+    script.write_text(
+        "import bpy, json\n"
+        f"bpy.ops.wm.open_mainfile(filepath={str(tmp_path / 'w' / 'result.blend')!r})\n"
+        "coll = [c for c in bpy.data.collections if c.get('camnet')][0]\n"
+        "d = coll['camnet'].to_dict()\n"
+        "cams = [o for o in coll.all_objects if o.type == 'CAMERA']\n"
+        "print(json.dumps({'cams': len(cams), 'params': [list(o['camnet_params']) for o in cams], "
+        "'fewest': d['fewest'], 'n1': d.get('n_minus_one'), 'mounting': d['mounting'], 'value': d['value'], "
+        "'kind': d['search_space']['kind']}))\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-3000:]
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    assert got["cams"] == len(rep["cameras"]) and got["kind"] == "rail"
+    assert got["value"] == pytest.approx(rep["criterion"]["value"], rel=1e-12)
+    assert got["fewest"]["count"] == rep["fewest"]["count"]
+    assert [r["sigma_max"] for r in got["fewest"]["rows"]] == pytest.approx(
+        [r["sigma_max"] for r in rep["fewest"]["rows"]], rel=1e-12)
+    assert got["mounting"]["worst"] == pytest.approx(rep["mounting"]["worst"], rel=1e-12)
+    if rep.get("n_minus_one"):
+        assert [e["value"] for e in got["n1"]["lost"]] == pytest.approx(
+            [e["value"] if e["value"] is not None else float("inf") for e in rep["n_minus_one"]["lost"]], rel=1e-12)
+        assert got["n1"]["most_important_name"] in {c["name"] for c in rep["cameras"]}
+        assert set(got["n1"]) >= {"worst_value", "worst_unobservable", "lost", "most_important", "worst_sigma_max"}
+    assert "most_important" not in (rep.get("n_minus_one") or {}), "result.blend's detail leaked into report.json"
+    if BLENDER:
+        p = blender(blend, ["optimise", str(tmp_path / "job.json"), "--out", str(tmp_path / "b"), "--quiet", "--no-plots"])
+        assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+        inside = report(tmp_path / "b")
+        assert inside["versions"]["blender"].startswith("3.4")
+        assert inside["fewest"]["count"] == rep["fewest"]["count"]
+        assert [r["sigma_max"] for r in inside["fewest"]["rows"]] == pytest.approx(
+            [r["sigma_max"] for r in rep["fewest"]["rows"]], rel=1e-6)
+        assert inside["criterion"]["value"] == pytest.approx(rep["criterion"]["value"], rel=1e-6)
+
+
+def test_rail_job_naming_a_curve_as_an_occluder_or_a_meshless_rail(tmp_path):
+    """A curve named as an occluder is an error naming it; a rail object without edges is too (exit 2)."""
+    blend = tmp_path / "rail.blend"
+    build = tmp_path / "build.py"
+    build.write_text(f"OUT = {str(blend)!r}\n" + RAIL_SCENE.replace(
+        "bpy.ops.wm.save_as_mainfile", "sc.collection.objects.link(bpy.data.objects.new('Dots', "
+        "bpy.data.meshes.new('Dots')))\nbpy.ops.wm.save_as_mainfile"))
+    build_scene(build, blend)
+    for change, fragment in (({"occluders": {"objects": ["Rail"]}}, "Rail is not a mesh"),
+                             ({"region": {"rail": {"objects": ["Dots"]}}}, "mesh 'Dots' has no edges")):
+        job = {k: v for k, v in RAIL_JOB.items() if k not in ("fewest", "mounting")}
+        job.update(change)
+        (tmp_path / "bad.json").write_text(json.dumps(job))
+        p = wheel(["optimise", str(tmp_path / "bad.json"), "--scene", str(blend), "--out", str(tmp_path / "x"),
+                   "--quiet"])
+        assert p.returncode == 2 and fragment in p.stderr and "Traceback" not in p.stderr, p.stderr[-2000:]
+        assert not (tmp_path / "x").exists()

@@ -10,12 +10,14 @@ the wheel's.  No pytest import here: Blender's Python has none.
 """
 from __future__ import annotations
 
+import contextlib
 import importlib
 import math
 import os
 import sys
 import tempfile
 import time
+import types
 
 import bpy
 import numpy as np
@@ -1196,11 +1198,447 @@ def check_occluder_collection(ctx):
     return {"occluded_views": int(np.sum(np.array(free["views"]) - np.array(d["views"])))}
 
 
+
+# ------------------------------------------------------------------------------------------- real geometry
+# Placement regions, fewest cameras, N − 1 and mounting error: the panel against batch (batch/cli.py) on the
+# same scene in the same process.  batch runs on the add-on's core here, as batch/run.py has it inside Blender.
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _ours(name):
+    return name in ("core", "batch") or name.startswith(("core.", "batch."))
+
+
+@contextlib.contextmanager
+def batch_modules(ctx):
+    """batch imported on the add-on's core (batch.blender_scene.load_addon), for one check; afterwards the
+    process's own ``core`` and ``batch`` modules (pytest's, from the repository) are put back untouched."""
+    saved = {n: m for n, m in sys.modules.items() if _ours(n)}
+    for n in saved:
+        del sys.modules[n]
+    added = REPO not in sys.path
+    if added:
+        sys.path.insert(0, REPO)
+    try:
+        blender_scene = importlib.import_module("batch.blender_scene")
+        addon = blender_scene.load_addon()
+        assert addon.core is ctx.core, "batch must run on the add-on's own core"
+        jobs, cli = importlib.import_module("batch.jobs"), importlib.import_module("batch.cli")
+
+        def run(job, command="optimise"):
+            """batch's command on the open scene: (report, outcome), nothing written."""
+            adapter = blender_scene.SceneAdapter(addon)
+            path = os.path.join(tempfile.gettempdir(), "camnet-check-job.json")     # only relative paths use it
+            loaded = jobs.load_job_dict(job, path, require=command, scene=adapter)
+            outcome = cli.optimise(loaded, quiet=True) if command == "optimise" else cli.evaluate(loaded)
+            return outcome.report, outcome
+
+        yield types.SimpleNamespace(run=run, adapter=lambda: blender_scene.SceneAdapter(addon), jobs=jobs, cli=cli)
+    finally:
+        for n in [n for n in sys.modules if _ours(n)]:
+            del sys.modules[n]
+        sys.modules.update(saved)
+        if added:
+            sys.path.remove(REPO)
+
+
+def add_mesh(name, verts, edges=(), faces=(), location=(0.0, 0.0, 0.0), collection=None):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(map(float, v)) for v in verts], list(edges), list(faces))
+    me.update()
+    obj = bpy.data.objects.new(name, me)
+    obj.location = location
+    (collection or scene().collection).objects.link(obj)
+    return obj
+
+
+BOX_FACES = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+
+
+def box_verts(lo, hi):
+    return [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+
+
+def add_poly_curve(name, splines, location=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0),
+                   cyclic=()):
+    cu = bpy.data.curves.new(name, "CURVE")
+    cu.dimensions = "3D"
+    for k, pts in enumerate(splines):
+        sp = cu.splines.new("POLY")
+        sp.points.add(len(pts) - 1)
+        for i, p in enumerate(pts):
+            sp.points[i].co = (*p, 1.0)
+        sp.use_cyclic_u = k in cyclic
+    obj = bpy.data.objects.new(name, cu)
+    obj.location, obj.rotation_euler, obj.scale = location, rotation, scale
+    scene().collection.objects.link(obj)
+    return obj
+
+
+def geometry_scene(n=3):
+    """A 3 x 3 plane of targets (fast), the worked template camera, and objects to put cameras in or on: a box
+    zone above the plane, a closed octahedron, a ceiling plane, a rail curve of two disconnected pieces."""
+    plane, cam = worked_scene(n=n)
+    zone = add_mesh("zone", box_verts((-1.25, -1.0, 1.0), (1.5, 1.25, 2.0)), faces=BOX_FACES)
+    octa = add_mesh("octahedron", [(1.25, 0, 0), (-1.25, 0, 0), (0, 1.25, 0), (0, -1.25, 0), (0, 0, 0.75), (0, 0, -0.75)],
+                    faces=[(0, 2, 4), (2, 1, 4), (1, 3, 4), (3, 0, 4), (2, 0, 5), (1, 2, 5), (3, 1, 5), (0, 3, 5)],
+                    location=(0.25, 0.0, 1.75))
+    ceiling = add_mesh("ceiling", [(-1.5, -1.5, 1.5), (1.5, -1.5, 1.5), (1.5, 1.5, 1.5), (-1.5, 1.5, 1.5)],
+                       faces=[(3, 2, 1, 0)])
+    rail = add_poly_curve("rail", [[(-1.5, -1.5, 1.25), (1.5, -1.5, 1.25), (1.5, 1.5, 1.5)],
+                                   [(-1.5, 1.5, 1.0), (-1.5, -0.5, 1.75)]])
+    for o in (zone, octa, ceiling, rail):
+        o.select_set(False)
+    plane.select_set(True)
+    s = scene().camnet
+    s.count, s.max_evaluations = 3, 400
+    bpy.context.view_layer.update()
+    return plane, cam, {"zone": zone, "octahedron": octa, "ceiling": ceiling, "rail": rail}
+
+
+def base_job(count=3, evaluations=400, optimiser="de-minimax", seed=0, points="vertices"):
+    """batch's job for geometry_scene's panel settings (the plane's targets, the template camera)."""
+    return {"method": "accuracy", "targets": {"objects": ["grid"], "source": points}, "template_camera": "Camera",
+            "count": count, "optimiser": {"name": optimiser, "seed": seed, "max_evaluations": evaluations}}
+
+
+def _inf(v):
+    return math.inf if v is None else v
+
+
+def same_report(ctx, d, rep, what):
+    """The panel's stored numbers are batch's report for the same network (same process, same core)."""
+    c = rep["criterion"]
+    assert d["unobservable"] == c["unobservable"], (what, d["unobservable"], c["unobservable"])
+    if c["value"] is None:
+        assert math.isinf(d["value"]), (what, d["value"])
+    else:
+        assert rel(d["value"], c["value"]) < 1e-12, (what, d["value"], c["value"])
+    assert d["views"] == [t["views"] for t in rep["targets"]], what
+    mine = np.array(d["sigma_max"])
+    theirs = np.array([_inf(t["sigma_max"]) for t in rep["targets"]])
+    assert np.array_equal(np.isinf(mine), np.isinf(theirs)) and (
+        np.isinf(mine).all() or rel(mine[np.isfinite(mine)], theirs[np.isfinite(theirs)]) < 1e-12), what
+    assert len(d["cameras"]) == len(rep["cameras"]), what
+    for name, cam in zip(d["cameras"], rep["cameras"]):
+        m = np.array(bpy.data.objects[name].matrix_world)
+        assert np.allclose(m[:3, 3], cam["location"], atol=1e-5), (what, name, m[:3, 3], cam["location"])
+        r = ctx.core.camera.blender_rotation_to_world_to_camera(m[:3, :3])
+        assert np.allclose(r, cam["rotation"], atol=1e-5), (what, name)
+
+
+def same_robustness(d, rep, what):
+    """N − 1 and mounting as batch reports them (None there is inf here)."""
+    for key in ("n_minus_one", "mounting"):
+        assert (key in d) == (key in rep), (what, key, key in d, key in rep)
+    if "n_minus_one" in rep:
+        a, b = d["n_minus_one"], rep["n_minus_one"]
+        assert a["worst_unobservable"] == b["worst_unobservable"], what
+        assert a["worst_value"] == _inf(b["worst_value"]) or rel(a["worst_value"], b["worst_value"]) < 1e-12, what
+        assert [(e["camera"], e["unobservable"]) for e in a["lost"]] == [(e["camera"], e["unobservable"]) for e in b["lost"]]
+        va, vb = np.array([e["value"] for e in a["lost"]]), np.array([_inf(e["value"]) for e in b["lost"]])
+        fin = np.isfinite(vb)
+        assert np.array_equal(np.isfinite(va), fin) and (not fin.any() or rel(va[fin], vb[fin]) < 1e-12), (what, va, vb)
+    if "mounting" in rep:
+        a, b = d["mounting"], rep["mounting"]
+        for k in ("nominal", "worst", "median", "p95", "spread"):
+            assert _inf(b[k]) == a[k] or rel(a[k], b[k]) < 1e-12, (what, k, a[k], b[k])
+        assert a["infeasible_fraction"] == b["infeasible_fraction"] and a["samples"] == b["samples"], what
+
+
+def check_rail_from_curves(ctx):
+    """A rail from a curve (two disconnected poly splines, moved, turned and scaled) and an edge mesh gives the
+    positions of RailRegion.from_edges on the segments computed by hand; a Bézier is the polyline Blender
+    draws; batch's SceneAdapter.edges is the same reader; the evaluated meshes are freed."""
+    worked_scene()
+    sio, placement = ctx.scene_io, core_module(ctx, "placement")
+    local = [[(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (1.0, 1.0, 0.0)], [(0.0, 0.0, 0.5), (0.0, 1.0, 0.5)]]
+    rail = add_poly_curve("rail", local, location=(0.5, -0.25, 1.0), rotation=(0.0, 0.0, math.pi / 2),
+                          scale=(2.0, 2.0, 2.0))
+    truss = add_mesh("truss", [(0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 1.0)], edges=[(0, 1), (1, 2)],
+                     location=(-1.0, 0.0, 0.5))
+    loop = add_poly_curve("loop", [[(0.0, 0.0, 2.0), (1.0, 0.0, 2.0), (1.0, 1.0, 2.0)]], cyclic=(0,))
+    bpy.context.view_layer.update()
+    meshes_before = len(bpy.data.meshes)
+    v, e = sio.mesh_edges([rail, truss, loop])
+    assert len(bpy.data.meshes) == meshes_before, "a temporary curve mesh was left behind"
+    # by hand: world = location + Rz(90°) (2 p) for the curve, location + p for the mesh
+    turn = lambda p: (0.5 - 2.0 * p[1], -0.25 + 2.0 * p[0], 1.0 + 2.0 * p[2])  # noqa: E731
+    hand_v = [turn(p) for p in local[0] + local[1]] + [(-1.0, 0.0, 0.5), (-1.0, 0.0, 1.5), (0.0, 0.0, 1.5)] + \
+        [(0.0, 0.0, 2.0), (1.0, 0.0, 2.0), (1.0, 1.0, 2.0)]
+    hand_e = [(0, 1), (1, 2), (3, 4), (5, 6), (6, 7), (8, 9), (9, 10), (10, 8)]
+    assert len(e) == len(hand_e), (v, e)
+    ours = placement.RailRegion.from_edges(v, e)
+    theirs = placement.RailRegion.from_edges(np.array(hand_v), np.array(hand_e))
+    s = np.linspace(0.0, 1.0, 201)[:, None]
+    assert np.abs(ours.param_positions(s) - theirs.param_positions(s)).max() < 1e-6
+    assert abs(ours.length - theirs.length) < 1e-6 and abs(theirs.length - (4 + 2 + 2 + 2 + math.sqrt(2))) < 1e-9
+    # the panel's Rail placement from a collection of the three gives the same region
+    coll = bpy.data.collections.new("Rails")
+    scene().collection.children.link(coll)
+    for o in (rail, truss, loop):
+        coll.objects.link(o)
+    settings = ctx.module.properties.settings_from(scene())
+    from dataclasses import replace
+
+    region, objs = sio.region_from_settings(scene(), replace(settings, placement="RAIL", region_source="COLLECTION",
+                                                             region_collection="Rails"), ctx.core.Targets.from_arrays(
+        np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]])))
+    assert sorted(o.name for o in objs) == ["loop", "rail", "truss"]
+    assert np.abs(region.param_positions(s) - theirs.param_positions(s)).max() < 1e-6
+    # a Bézier: the polyline of resolution_u segments per span, through the control points
+    cu = bpy.data.curves.new("arc", "CURVE")
+    cu.dimensions, cu.resolution_u = "3D", 6
+    sp = cu.splines.new("BEZIER")
+    sp.bezier_points.add(1)
+    for bp, co, hl, hr in zip(sp.bezier_points, [(0.0, 0.0, 1.0), (1.0, 1.0, 1.0)], [(-0.5, 0.0, 1.0), (1.0, 0.5, 1.0)],
+                              [(0.0, 0.5, 1.0), (1.5, 1.0, 1.0)]):
+        bp.co, bp.handle_left, bp.handle_right = co, hl, hr
+    arc = bpy.data.objects.new("arc", cu)
+    scene().collection.objects.link(arc)
+    bpy.context.view_layer.update()
+    av, ae = sio.mesh_edges([arc])
+    assert len(av) == 7 and len(ae) == 6, (len(av), len(ae))
+    from mathutils.geometry import interpolate_bezier
+
+    want = np.array(interpolate_bezier(sp.bezier_points[0].co, sp.bezier_points[0].handle_right,
+                                       sp.bezier_points[1].handle_left, sp.bezier_points[1].co, 7))
+    assert np.abs(av - want).max() < 1e-5, (av, want)
+    assert len(bpy.data.meshes) == meshes_before
+    # batch reads rails through the same function
+    with batch_modules(ctx) as b:
+        adapter = b.adapter()
+        bv, be = adapter.edges(adapter.occluder_objects({"objects": ["rail", "truss", "loop"]}))
+        assert np.array_equal(bv, v) and np.array_equal(be, e)
+        cv, ce = adapter.edges(adapter.occluder_objects({"collection": "Rails"}))
+        assert len(ce) == len(e)
+    # nothing to put a camera on: errors naming the object
+    dots = add_mesh("dots", [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    for objs, fragment in (([dots], "mesh 'dots' has no edges"),):
+        try:
+            sio.mesh_edges(objs)
+        except ctx.core.InputError as exc:
+            assert fragment in str(exc), str(exc)
+        else:
+            raise AssertionError(f"no error for {fragment}")
+    cu.bevel_depth = 0.05
+    bpy.context.view_layer.update()
+    try:
+        sio.mesh_edges([arc])
+    except ctx.core.InputError as exc:
+        assert "curve 'arc' has a bevel" in str(exc), str(exc)
+    else:
+        raise AssertionError("a bevelled curve was taken as a rail")
+    assert len(bpy.data.meshes) == meshes_before + 1                  # (dots) — the bevelled mesh freed too
+    return {"rail_length": float(ours.length)}
+
+
+def check_placement_regions_equal_batch(ctx):
+    """Optimise with a box (a mesh's world bounds), a mesh volume, a surface, a rail curve, an aim object and
+    free orientation: the stored numbers and the placed cameras are batch's for the same job."""
+    plane, cam, objs = geometry_scene()
+    opt = bpy.ops.camnet.optimise
+    aim = bpy.data.objects.new("aim", None)
+    aim.location = (0.25, 0.0, 0.0)
+    scene().collection.objects.link(aim)
+    bpy.context.view_layer.update()
+    aim_at = [float(v) for v in aim.matrix_world.translation]
+    cases = [
+        ("box", dict(placement="BOX", region_object="zone"),
+         {"region": {"box": {"lo": [-1.25, -1.0, 1.0], "hi": [1.5, 1.25, 2.0]}}}),
+        ("box aimed at an object", dict(placement="BOX", region_object="zone", aim_source="OBJECT", aim_object="aim"),
+         {"region": {"box": {"lo": [-1.25, -1.0, 1.0], "hi": [1.5, 1.25, 2.0]}}, "aim": aim_at}),
+        ("volume", dict(placement="VOLUME", region_object="octahedron"),
+         {"region": {"volume": {"objects": ["octahedron"]}}}),
+        ("surface", dict(placement="SURFACE", region_object="ceiling"),
+         {"region": {"surface": {"objects": ["ceiling"]}}}),
+        ("rail", dict(placement="RAIL", region_object="rail"), {"region": {"rail": {"objects": ["rail"]}}}),
+        ("box, free orientation", dict(placement="BOX", region_object="zone", orientation="FREE", count=4,
+                                       max_evaluations=1500),
+         {"region": {"box": {"lo": [-1.25, -1.0, 1.0], "hi": [1.5, 1.25, 2.0]}}, "orientation": "free", "count": 4,
+          "optimiser": {"name": "de-minimax", "seed": 0, "max_evaluations": 1500}}),
+        ("sphere, free orientation", dict(orientation="FREE", max_evaluations=1500),
+         {"sphere": {"center": "auto", "radius": 2.0}, "orientation": "free",
+          "optimiser": {"name": "de-minimax", "seed": 0, "max_evaluations": 1500}}),
+    ]
+    out = {}
+    with batch_modules(ctx) as b:
+        for what, kw, job in cases:
+            user = user_state()
+            assert opt(**kw) == {"FINISHED"}, what
+            d = numbers(ctx)
+            assert user_state() == user, f"{what}: a user object changed"
+            rep, outcome = b.run({**base_job(), **job})
+            assert d["feasible"], f"{what}: an infeasible network proves little"
+            same_report(ctx, d, rep, what)
+            same_robustness(d, rep, what)
+            assert d["search_space"]["kind"] == rep["search_space"]["kind"], what
+            assert d["search_space"]["orientation"] == rep["search_space"]["orientation"], what
+            params = np.array([c["params"] for c in outcome.cameras])
+            assert np.allclose(np.array(d["params"]), params, rtol=1e-12, atol=1e-12), what
+            assert "alpha" not in d and ("sphere" in d) == what.startswith("sphere"), what
+            out[what] = d["value"]
+    # the placed cameras are where the region says: inside the box, on the rail, on the ceiling
+    assert opt(placement="SURFACE", region_object="ceiling") == {"FINISHED"}
+    for name in numbers(ctx)["cameras"]:
+        assert abs(bpy.data.objects[name].matrix_world.translation.z - 1.5) < 1e-6
+    assert all(o.get("camnet_params") is not None and o.get("camnet_alpha") is None
+               for o in result(ctx).objects if o.type == "CAMERA")
+    return {"regions": out}
+
+
+def check_fewest_equals_batch(ctx):
+    """Fewest cameras in the panel: batch's count, table and network for the same seed, for a tolerance met
+    at 3 cameras and for one met by no count (the best network is drawn, count 0 stored)."""
+    plane, cam, objs = geometry_scene()
+    opt = bpy.ops.camnet.optimise
+    out = {}
+    with batch_modules(ctx) as b:
+        curve, _ = b.run({**base_job(evaluations=300), "sphere": {"radius": 2.0}, "fewest": {"sigma": 1e-9, "n_max": 4}})
+        sig = {r["count"]: r["sigma_max"] for r in curve["fewest"]["rows"]}
+        assert list(sig) == [2, 3, 4] and curve["fewest"]["count"] is None and sig[2] > sig[3], sig
+        sigma = float(f"{0.5 * (sig[2] + sig[3]):.2g}")
+        assert sig[3] <= sigma < sig[2], (sigma, sig)
+        for tol in (sigma, 1e-9):
+            user = user_state()
+            assert opt(fewest=True, fewest_sigma=tol, fewest_n_max=4, max_evaluations=300) == {"FINISHED"}
+            assert user_state() == user
+            d = numbers(ctx)
+            rep, _ = b.run({**base_job(evaluations=300), "sphere": {"radius": 2.0},
+                            "fewest": {"sigma": tol, "n_max": 4}})
+            f, g = d["fewest"], rep["fewest"]
+            assert f["count"] == (g["count"] or 0) and f["sigma_required"] == g["sigma_required"] == tol, (f, g)
+            assert [(r["count"], bool(r["meets"]), r["unobservable"], r["evaluations"]) for r in f["rows"]] == \
+                [(r["count"], r["meets"], r["unobservable"], r["evaluations"]) for r in g["rows"]]
+            assert rel([r["sigma_max"] for r in f["rows"]], [_inf(r["sigma_max"]) for r in g["rows"]]) < 1e-12
+            assert f["message"] == g["message"]
+            same_report(ctx, d, rep, f"fewest σ ≤ {tol:g}")
+            same_robustness(d, rep, f"fewest σ ≤ {tol:g}")
+            assert d["optimiser"]["evaluations"] == rep["optimiser"]["evaluations"]
+            out[tol] = f["count"]
+    assert out[sigma] == 3 and out[1e-9] == 0, out
+    assert scene().camnet.count == 3 and not scene().camnet.fewest   # keywords do not stick
+    return {"fewest_sigma": sigma, "fewest_rows": [sig[k] for k in sorted(sig)]}
+
+
+def check_robustness_equals_batch(ctx):
+    """Judged by the loss of any one camera, with mounting error: the N − 1 and mounting figures are batch's;
+    the camera that matters most is the worst loss and its σ is core's for the network without it; Evaluate
+    of the user's rig reports them too (as batch evaluate does)."""
+    plane, cam, objs = geometry_scene()
+    opt = bpy.ops.camnet.optimise
+    kw = dict(count=4, lose_one=True, mounting=True, mounting_position=0.002, mounting_angle=0.25, mounting_samples=40)
+    job = {**base_job(count=4), "sphere": {"radius": 2.0}, "robustness": {"lose_one": True},
+           "mounting": {"position": 0.002, "angle": 0.25, "samples": 40}}
+    with batch_modules(ctx) as b:
+        assert opt(**kw) == {"FINISHED"}
+        d = numbers(ctx)
+        rep, outcome = b.run(job)
+        same_report(ctx, d, rep, "lose one")
+        same_robustness(d, rep, "lose one")
+        assert d["optimiser"]["judged_by"] == rep["optimiser"]["judged_by"] == "worst case after losing any one camera"
+        # the whole network judged instead: a different optimum, batch's too
+        assert opt(**dict(kw, lose_one=False)) == {"FINISHED"}
+        plain = numbers(ctx)
+        rep2, _ = b.run({k: v for k, v in job.items() if k != "robustness"})
+        same_report(ctx, plain, rep2, "whole network")
+        same_robustness(plain, rep2, "whole network")
+        assert d["n_minus_one"]["worst_value"] <= plain["n_minus_one"]["worst_value"] * (1 + 1e-9)
+        # Evaluate of a user rig: N − 1 and mounting as batch evaluate gives them
+        users = place_user_cameras(ctx, WORKED_CLASSIC + [(30.0, 10.0)], prefix="rig")
+        plane.select_set(True)
+        for o in users:
+            o.select_set(True)
+        assert bpy.ops.camnet.evaluate(mounting=True, mounting_position=0.002, mounting_angle=0.25,
+                                       mounting_samples=40) == {"FINISHED"}
+        ev = numbers(ctx)
+        rep3, _ = b.run({**{k: v for k, v in job.items() if k not in ("count", "optimiser", "robustness", "sphere")},
+                         "cameras": {"objects": [o.name for o in users]}}, "evaluate")
+        same_robustness(ev, rep3, "evaluate")
+    n1 = ev["n_minus_one"]
+    values = [(e["unobservable"], e["value"]) for e in n1["lost"]]
+    k = values.index(max(values))
+    assert n1["most_important"] == k + 1 and n1["most_important_name"] == users[k].name
+    rot, center, intr = ctx.scene_io.camera_network(users, scene())
+    keep = [j for j in range(len(users)) if j != k]
+    targets, model = core_model(ctx, n=3)
+    without = model.evaluate_network(rot[keep], center[keep], [intr[j] for j in keep])
+    assert rel(n1["worst_sigma_max"], without.sigma_max.max()) < 1e-9, (n1["worst_sigma_max"], without.sigma_max.max())
+    assert [e["name"] for e in n1["lost"]] == [o.name for o in users]
+    # two cameras: no N − 1 figure
+    for o in users[2:]:
+        o.select_set(False)
+    assert bpy.ops.camnet.evaluate() == {"FINISHED"}
+    assert "n_minus_one" not in numbers(ctx) and "mounting" not in numbers(ctx)
+    return {"n_minus_one_worst": d["n_minus_one"]["worst_value"], "mounting_worst": d["mounting"]["worst"]}
+
+
+def check_real_geometry_bad_inputs(ctx):
+    """Placement, fewest and robustness mistakes: an ERROR naming the input, the scene (and the previous
+    result) unchanged."""
+    plane, cam, objs = geometry_scene()
+    opt = bpy.ops.camnet.optimise
+    assert opt(max_evaluations=200) == {"FINISHED"}               # a previous result must survive
+    expect_error(opt, "Placement box: choose an object", placement="BOX")
+    expect_error(opt, "Placement box: there is no object named 'nope'", placement="BOX", region_object="nope")
+    expect_error(opt, "Placement box: 'rail' is a curve, not a mesh", placement="BOX", region_object="rail")
+    expect_error(opt, "Placement mesh volume: 'Camera' is a camera, not a mesh", placement="VOLUME",
+                 region_object="Camera")
+    expect_error(opt, "Placement mesh volume: 'ceiling'", placement="VOLUME", region_object="ceiling")   # open
+    wire = add_mesh("wire", [(0.0, 0.0, 1.0), (1.0, 0.0, 1.0)], edges=[(0, 1)])
+    expect_error(opt, "Placement surface: 'wire' has no faces", placement="SURFACE", region_object="wire")
+    dots = add_mesh("dots", [(0.0, 0.0, 1.0), (1.0, 0.0, 1.0)])
+    expect_error(opt, "Placement rail: mesh 'dots' has no edges", placement="RAIL", region_object="dots")
+    objs["rail"].data.bevel_depth = 0.02
+    expect_error(opt, "curve 'rail' has a bevel", placement="RAIL", region_object="rail")
+    objs["rail"].data.bevel_depth = 0.0
+    empty = bpy.data.collections.new("Empty rails")
+    scene().collection.children.link(empty)
+    expect_error(opt, "Placement rail: collection 'Empty rails' holds no mesh or curve object", placement="RAIL",
+                 region_source="COLLECTION", region_collection="Empty rails")
+    expect_error(opt, "Placement surface: choose a collection", placement="SURFACE", region_source="COLLECTION")
+    expect_error(opt, "Placement aim: choose an object", placement="BOX", region_object="zone", aim_source="OBJECT")
+    from dataclasses import replace
+
+    settings = ctx.module.properties.settings_from(scene())       # (enum keywords are checked by Blender itself)
+    targets = ctx.scene_io.targets_from_objects([plane], settings)
+    for bad, fragment in ((dict(placement="NOPE"), "Placement: placement must be one of"),
+                          (dict(orientation="SIDEWAYS"), "Placement: orientation must be AIM or FREE"),
+                          (dict(placement="RAIL", region_object="rail", region_source="BOTH"), "region_source must be")):
+        try:
+            ctx.scene_io.region_from_settings(scene(), replace(settings, **bad), targets)
+        except ctx.core.InputError as exc:
+            assert fragment in str(exc), str(exc)
+        else:
+            raise AssertionError(f"no error for {bad}")
+    # a region no camera sees the targets from (below the plane, whose targets face up)
+    low = add_mesh("cellar", box_verts((-1.0, -1.0, -2.0), (1.0, 1.0, -1.0)), faces=BOX_FACES)
+    expect_error(opt, "cannot be seen from two positions of the box region", placement="BOX", region_object="cellar")
+    expect_error(opt, "Robustness: judging by the loss of any one camera needs at least 3 cameras, got 2",
+                 lose_one=True, count=2)
+    expect_error(opt, "Fewest cameras: the required σ must be a positive length", fewest=True, fewest_sigma=0.0)
+    expect_error(opt, "Fewest cameras: n max must be at least 2", fewest=True, fewest_n_max=1)
+    expect_error(opt, "optimiser max_evaluations must be a whole number ≥ 1", fewest=True, max_evaluations=-5)
+    expect_error(opt, "Robustness: the mounting angle tolerance must be in [0, 90) degrees", mounting=True,
+                 mounting_angle=95.0)
+    expect_error(opt, "Robustness: mounting samples must be at least 1", mounting=True, mounting_samples=0)
+    expect_error(opt, "Robustness: the mounting position tolerance must be ≥ 0", mounting=True, mounting_position=-1.0)
+    users = place_user_cameras(ctx, WORKED_CLASSIC, prefix="rig")
+    for o in users:
+        o.select_set(True)
+    expect_error(bpy.ops.camnet.evaluate, "Robustness: mounting samples must be at least 1", mounting=True,
+                 mounting_samples=0)
+    assert numbers(ctx)["command"] == "optimise"
+    for o in (wire, dots, low):
+        assert o.name in scene().collection.objects
+
 CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, check_same_seed_same_result,
           check_rerun_replaces, check_user_objects_untouched, check_evaluate_numbers, check_evaluate_keeps_result_cameras,
           check_undo_one_step, check_saved_blend_keeps_numbers, check_targets_from_mesh, check_operator_keywords,
           check_bad_inputs, check_format_length, check_thousand_ellipsoids, check_unobservable_markers,
           check_detectability_bundled_scene, check_detectability_markers_and_rerun, check_detectability_bad_inputs,
           check_stereo_bundled_scene, check_stereo_requirements_and_rerun, check_stereo_bad_inputs,
-          check_sigma_map_and_weak_targets, check_vertex_group_sigma_map, check_occluder_collection]
+          check_sigma_map_and_weak_targets, check_vertex_group_sigma_map, check_occluder_collection,
+          check_rail_from_curves, check_placement_regions_equal_batch, check_fewest_equals_batch,
+          check_robustness_equals_batch, check_real_geometry_bad_inputs]
 NO_SCIPY_CHECKS = [check_register_twice, check_core_is_bundled, check_without_scipy]

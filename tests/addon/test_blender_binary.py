@@ -28,6 +28,18 @@ def test_checks_in_blender_binary(addon, addon_zip, tmp_path, capsys):
     # the wheel (numpy 1.26, scipy 1.13); detectability's N_cm* and γ* are checked against core inside each
     stereo = data["checks"]["stereo_bundled_scene"]["numbers"]["stereo"]
     assert checks.rel(stereo["search_x"], checks.check_stereo_bundled_scene(addon)["stereo"]["search_x"]) < 1e-9
+    # placement regions, fewest cameras, N − 1 and mounting error: Blender 3.4's numbers are the wheel's
+    got = data["checks"]
+    regions = checks.check_placement_regions_equal_batch(addon)["regions"]
+    assert set(got["placement_regions_equal_batch"]["numbers"]["regions"]) == set(regions)
+    for what, value in got["placement_regions_equal_batch"]["numbers"]["regions"].items():
+        assert checks.rel(value, regions[what]) < 1e-9, (what, value, regions[what])
+    fewest = checks.check_fewest_equals_batch(addon)
+    assert got["fewest_equals_batch"]["numbers"]["fewest_sigma"] == fewest["fewest_sigma"]
+    assert checks.rel(got["fewest_equals_batch"]["numbers"]["fewest_rows"], fewest["fewest_rows"]) < 1e-9
+    robust = checks.check_robustness_equals_batch(addon)
+    for key, value in got["robustness_equals_batch"]["numbers"].items():
+        assert checks.rel(value, robust[key]) < 1e-9, (key, value, robust[key])
     det = data["checks"]["detectability_bundled_scene"]["numbers"]["detectability"]
     assert det["n_cameras"] == 2 and abs(det["gamma"] - det["core_gamma"]) < 0.01
     with capsys.disabled():

@@ -38,6 +38,9 @@ def parse_args():
                                                        "and SCENES/markers.blend instead")
     p.add_argument("--detectability-screenshot", help="with --methods: the detectability result's screenshot")
     p.add_argument("--unmet-screenshot", help="with --methods: the stereo baseline (requirements not met)")
+    p.add_argument("--panels-screenshot", help="with --geometry: the settings' panels once the result is cleared")
+    p.add_argument("--geometry", action="store_true", help="cameras on a rail curve, Fewest cameras and mounting "
+                                                           "error instead (modal, ESC-cancelled, a screenshot)")
     p.add_argument("--timeout", type=float, default=150.0)
     return p.parse_args(argv)
 
@@ -478,13 +481,116 @@ def script_methods():
     yield 0.5
 
 
+def script_geometry():
+    """Cameras on a rail (a curve of two pieces) above a plane of targets, Fewest cameras with the whole table and
+    mounting error: modal from the 3D view over timer events, a second run ESC-cancelled (the scene unchanged),
+    then the sidebar with Placement, Fewest cameras and Robustness open and the result's table, and a screenshot."""
+    import addon_utils
+
+    prefs = bpy.context.preferences
+    prefs.use_preferences_save = False
+    assert bpy.ops.preferences.addon_install(filepath=ARGS.zip, overwrite=True) == {"FINISHED"}
+    bpy.utils.refresh_script_paths()
+    check(addon_utils.enable("camnet", default_set=True, handle_error=None) is not None, "add-on enabled")
+    yield 0.2
+    sc = bpy.context.scene
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    g = [-0.5, -0.25, 0.0, 0.25, 0.5]
+    me = bpy.data.meshes.new("targets")
+    me.from_pydata([(x, y, 0.0) for y in g for x in g], [],
+                   [(r * 5 + c, r * 5 + c + 1, (r + 1) * 5 + c + 1, (r + 1) * 5 + c) for r in range(4) for c in range(4)])
+    plane = bpy.data.objects.new("targets", me)
+    sc.collection.objects.link(plane)
+    cu = bpy.data.curves.new("rail", "CURVE")
+    cu.dimensions = "3D"
+    for pts in ([(-1.5, -1.5, 1.6), (1.5, -1.5, 1.6), (1.5, 1.5, 1.6)], [(-1.5, 1.5, 1.2), (-1.5, -0.5, 2.0)]):
+        sp = cu.splines.new("POLY")
+        sp.points.add(len(pts) - 1)
+        for i, p in enumerate(pts):
+            sp.points[i].co = (*p, 1.0)
+    rail = bpy.data.objects.new("rail", cu)
+    sc.collection.objects.link(rail)
+    for o in bpy.context.view_layer.objects:
+        if o is not None:
+            o.select_set(False)
+    plane.select_set(True)
+    bpy.context.view_layer.objects.active = plane
+    s = sc.camnet
+    s.template_camera = bpy.data.objects["Camera"]
+    s.placement, s.region_object = "RAIL", rail
+    s.fewest, s.fewest_sigma, s.fewest_n_max = True, 2.5e-5, 4
+    s.mounting, s.mounting_samples = True, 50
+    s.max_evaluations = 600
+    s.exaggeration_auto, s.exaggeration = False, 5000.0
+    # (test only) the Fewest cameras and Robustness sub-panels open, so that their bodies are drawn too
+    panels = sys.modules["camnet.panels"]
+    for cls in (panels.VIEW3D_PT_camnet_fewest, panels.VIEW3D_PT_camnet_robustness):
+        bpy.utils.unregister_class(cls)
+        cls.bl_options = set()
+        bpy.utils.register_class(cls)
+    yield from open_sidebar()
+    before = snapshot()
+    ret = invoke_optimise()
+    check(ret == {"RUNNING_MODAL"}, "Fewest cameras on a rail runs modal", returned=sorted(ret))
+    counts = set()
+    t = time.perf_counter()
+    while progress().running:
+        counts.add(progress().count)
+        if time.perf_counter() - t > 60:
+            raise AssertionError("the fewest-cameras run did not end within 60 s")
+        yield 0.1
+    coll = result_collection()
+    d = coll["camnet"].to_dict()
+    rows = [(r["count"], r["sigma_max"], bool(r["meets"])) for r in d["fewest"]["rows"]]
+    check(len(rows) == 3 and len(counts - {0}) >= 2, "the counts 2-4 were optimised step by step",
+          rows=rows, counts_seen=sorted(counts))
+    cams = [o for o in coll.objects if o.type == "CAMERA"]
+    check(len(cams) == (d["fewest"]["count"] or 4) and d["search_space"]["kind"] == "rail",
+          "the fewest cameras meeting σ placed on the rail", count=d["fewest"]["count"], cameras=len(cams))
+    check(all(abs(o.matrix_world.translation.z - 1.6) < 0.41 for o in cams), "the cameras are on the rail")
+    check("mounting" in d and ("n_minus_one" in d or len(cams) < 3), "N-1 and mounting figures stored",
+          mounting_worst=d["mounting"]["worst"], n_minus_one=d.get("n_minus_one", {}).get("worst_value"))
+    names = {o[0] for o in before["objects"]}
+    check(before["objects"] == [o for o in snapshot()["objects"] if o[0] in names], "the user's objects did not change")
+    REPORT["geometry"] = {"rows": rows, "count": d["fewest"]["count"], "wall_seconds": d["optimiser"]["wall_seconds"]}
+    bpy.context.view_layer.update()
+    yield 0.3
+    after = snapshot()
+    ret = invoke_optimise(seed=1, fewest_n_max=8, max_evaluations=5000)
+    t = time.perf_counter()
+    while progress().running and progress().generation < 4 and time.perf_counter() - t < 30:
+        yield 0.05
+    check(progress().running, "second fewest run still going", generation=progress().generation)
+    win, area, region = view3d()
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + region.width // 2,
+                       y=region.y + region.height // 2)
+    win.event_simulate(type="ESC", value="PRESS", x=region.x + region.width // 2, y=region.y + region.height // 2)
+    win.event_simulate(type="ESC", value="RELEASE", x=region.x + region.width // 2, y=region.y + region.height // 2)
+    yield from wait_until_stopped(10.0)
+    yield 0.2
+    check(snapshot() == after, "ESC cancelled the fewest run and left the scene unchanged")
+    frame((0.0, 0.0, 0.7), (58.0, 0.0, 30.0), 6.0)
+    for a in win.screen.areas:
+        a.tag_redraw()
+    yield 1.0
+    yield from screenshot(ARGS.screenshot)
+    if ARGS.panels_screenshot:
+        with bpy.context.temp_override(window=win):
+            check(bpy.ops.camnet.clear() == {"FINISHED"}, "result cleared: the settings' panels show")
+        for a in win.screen.areas:
+            a.tag_redraw()
+        yield 1.0
+        yield from screenshot(ARGS.panels_screenshot)
+
+
 def main():
     global ARGS
     ARGS = parse_args()
     bpy.context.preferences.view.show_splash = False
     if ARGS.block_scipy:
         sys.meta_path.insert(0, NoScipy())
-    gen = script_no_scipy() if ARGS.block_scipy else (script_methods() if ARGS.methods else script())
+    gen = script_no_scipy() if ARGS.block_scipy else (script_methods() if ARGS.methods else
+                                                      (script_geometry() if ARGS.geometry else script()))
 
     def tick():
         if time.perf_counter() - T0 > ARGS.timeout:
