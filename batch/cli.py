@@ -103,29 +103,11 @@ def evaluate(job) -> Outcome:
 
 
 def _analyses(job, rotation, center, intrinsics) -> dict:
-    """What the job asks beyond the criterion: N-1 (always, for 3+ cameras) and mounting-error sensitivity."""
-    from core.analysis import mounting_sensitivity, n_minus_one
+    """What the job asks beyond the criterion: N-1 (always, for 3+ cameras) and mounting-error sensitivity
+    (core's network_analyses, which the add-on calls too)."""
+    from core.analysis import network_analyses
 
-    out = {}
-    if len(center) >= 3:
-        values, unobs = n_minus_one(job.model, rotation, center, intrinsics)
-        out["n_minus_one"] = {"worst_value": float(values.max()) if np.isfinite(values).all() else None,
-                              "worst_unobservable": int(unobs.max()),
-                              "lost": [{"camera": i + 1, "value": float(v) if np.isfinite(v) else None,
-                                        "unobservable": int(u)} for i, (v, u) in enumerate(zip(values, unobs))]}
-    if job.mounting is not None:
-        m = job.mounting
-        s = mounting_sensitivity(job.model, rotation, center, intrinsics, m["position"], m["angle"],
-                                 m["samples"], m["seed"])
-
-        def f(x):
-            return float(x) if np.isfinite(x) else None
-
-        out["mounting"] = {"position_tolerance": m["position"], "angle_tolerance_deg": m["angle"],
-                           "samples": m["samples"], "nominal": f(s.nominal), "worst": f(s.worst),
-                           "median": f(s.median), "p95": f(s.p95), "spread": f(s.spread),
-                           "infeasible_fraction": s.infeasible_fraction}
-    return out
+    return network_analyses(job.model, rotation, center, intrinsics, job.mounting)
 
 
 def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
@@ -182,13 +164,11 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
                                "seconds": round(st["seconds"], 3)}
     result = problem.result(res_x)
     rotation, center = problem.network(res_x)
-    xs = res_x.reshape(problem.count, problem.group_size).copy()
+    xs = problem.camera_params(res_x)                      # on a lattice: the nodes actually used
     space = getattr(job.sphere, "region", job.sphere)      # a lattice's own region
-    if getattr(job.sphere, "discrete", False):
-        xs[:, :job.sphere.n_params] = job.sphere.snap(xs[:, :job.sphere.n_params])   # the node actually used
     cameras = [{"name": f"camnet.{i + 1:03d}", "rotation": rotation[i], "center": center[i],
                 "params": xs[i].tolist()} for i in range(problem.count)]
-    if isinstance(space, ViewingSphere) and not problem.free_orientation:
+    if problem.on_sphere:
         for cam, (a, b) in zip(cameras, xs):
             cam["alpha"], cam["beta"] = a, b
     extra = {"optimiser": record, "seed": seed, "timing": {"seconds": wall},
@@ -196,11 +176,7 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
     if isinstance(space, ViewingSphere):
         extra["sphere"] = space.to_json()
     if fewest is not None:
-        extra["fewest"] = {"sigma_required": fewest.sigma_required, "count": fewest.count, "message": fewest.message,
-                           "judged_by": "max_eigenvalue (sigma_max = its square root)",
-                           "rows": [{"count": r.count, "sigma_max": r.sigma_max if np.isfinite(r.sigma_max) else None,
-                                     "unobservable": r.unobservable, "meets": r.meets, "evaluations": r.evaluations}
-                                    for r in fewest.rows]}
+        extra["fewest"] = fewest.to_json()
     extra.update(_analyses(job, rotation, center, job.intrinsics))
     report = outputs.accuracy_report(job, cameras, result, "optimise", extra)
     return Outcome(report, cameras, result, job, history, method)

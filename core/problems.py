@@ -93,6 +93,19 @@ class AccuracyProblem:
         """(P, T) per-target criterion, inf where unobservable: the network's value is the row maximum."""
         return self.model.target_values(self.cameras(x))
 
+    @property
+    def on_sphere(self) -> bool:
+        """Aimed cameras on a viewing sphere (or a lattice of one): each camera's variables are its (α, β)."""
+        return isinstance(getattr(self.sphere, "region", self.sphere), ViewingSphere) and not self.free_orientation
+
+    def camera_params(self, x) -> np.ndarray:
+        """Each camera's variables (count, group_size) as used: on a lattice, positions snapped to its nodes."""
+        xs = np.asarray(x, dtype=float).reshape(self.count, self.group_size).copy()
+        if getattr(self.sphere, "discrete", False):
+            k = self.sphere.n_params
+            xs[:, :k] = self.sphere.snap(xs[:, :k])
+        return xs
+
     def network(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (M, 3, 3), centre (M, 3)) of one network."""
         return self._poses(np.asarray(x, dtype=float).reshape(self.count, self.group_size))

@@ -14,8 +14,17 @@ def plane4():
     return AccuracyProblem(AccuracyModel(targets), ViewingSphere(radius=2.0), 4, WORKED_INTRINSICS)
 
 
+@pytest.fixture(scope="module")
+def problems(plane4):
+    """The plane-4 problem for each optimiser: exchange needs its positions on a lattice (α every 10°, β 15°)."""
+    from core.candidates import LatticeRegion
+    lattice = AccuracyProblem(plane4.model, LatticeRegion(plane4.sphere, [10, 24]), 4, WORKED_INTRINSICS)
+    return lambda method: lattice if method == "exchange" else plane4
+
+
 @pytest.mark.parametrize("method", sorted(OPTIMISERS))
-def test_same_seed_same_result_bit_for_bit(plane4, method):
+def test_same_seed_same_result_bit_for_bit(problems, method):
+    plane4 = problems(method)
     a = minimise(plane4, method, seed=5, max_evaluations=1500)
     b = minimise(plane4, method, seed=5, max_evaluations=1500)
     assert a.x.tobytes() == b.x.tobytes() and a.fun == b.fun and a.nfev == b.nfev
@@ -24,7 +33,8 @@ def test_same_seed_same_result_bit_for_bit(plane4, method):
 
 
 @pytest.mark.parametrize("method", sorted(OPTIMISERS))
-def test_stepwise_equals_run_and_result_is_consistent(plane4, method):
+def test_stepwise_equals_run_and_result_is_consistent(problems, method):
+    plane4 = problems(method)
     run = minimise(plane4, method, seed=1, max_evaluations=1200)
     opt = make_optimiser(plane4, method, seed=1, max_evaluations=1200)
     steps = 0
