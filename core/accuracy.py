@@ -313,34 +313,41 @@ class AccuracyModel:
         """For each centre (K, 3): a (T,) bool, True where the segment target → centre is blocked, from the
         cache or ray-cast now.  Only targets that pass the orientation-free tests from that centre (incidence
         below θ_max, inside the stand-off limits; with a 1e-9 margin so rounding never excludes a pair the
-        camera-frame test admits) are ray-cast; the others are never visible, and read as blocked."""
+        camera-frame test admits) are ray-cast; the others are never visible, and read as blocked.  New
+        centres go to the occluder together, a few million segments at a time (it groups them by centre)."""
         T = len(self.targets)
         X, N = self.targets.positions, self.targets.normals
-        masks = []
-        for c in centers:
-            key = c.tobytes()
-            mask = self._occlusion_cache.get(key)
-            if mask is None:
-                to_cam = c - X
-                dist = np.linalg.norm(to_cam, axis=1)
-                may = np.einsum("ij,ij->i", to_cam, N) >= (self.cos_max - 1e-9) * dist
-                if self.standoff_range is not None:
-                    lo, hi = self.standoff_range
-                    may &= (dist >= lo * (1 - 1e-9)) & (dist <= hi * (1 + 1e-9))
-                mask = np.ones(T, dtype=bool)
-                idx = np.flatnonzero(may)
-                t0 = time.perf_counter()
-                if len(idx):
-                    mask[idx] = self.occluder.segments_blocked(X[idx], np.broadcast_to(c, (len(idx), 3)))
-                st = self.occlusion_stats
-                st["centres_ray_cast"] += 1
-                st["segments"] += len(idx)
-                st["seconds"] += time.perf_counter() - t0
-                if len(self._occlusion_cache) * T > 50_000_000:
-                    self._occlusion_cache.clear()
-                self._occlusion_cache[key] = mask
-            masks.append(mask)
-        return masks
+        cache = self._occlusion_cache
+        keys = [c.tobytes() for c in centers]
+        new = [i for i, key in enumerate(keys) if key not in cache]
+        fresh = {}
+        step = max(1, (1 << 21) // max(T, 1))
+        st = self.occlusion_stats
+        for s0 in range(0, len(new), step):
+            idx = new[s0:s0 + step]
+            C = centers[idx]
+            to_cam = C[:, None, :] - X[None]                              # (Kc, T, 3)
+            dist = np.sqrt(np.einsum("ktj,ktj->kt", to_cam, to_cam))
+            may = np.einsum("ktj,tj->kt", to_cam, N) >= (self.cos_max - 1e-9) * dist
+            if self.standoff_range is not None:
+                lo, hi = self.standoff_range
+                may &= (dist >= lo * (1 - 1e-9)) & (dist <= hi * (1 + 1e-9))
+            mask = np.ones((len(idx), T), dtype=bool)
+            k_i, t_i = np.nonzero(may)
+            t0 = time.perf_counter()
+            if len(k_i):
+                mask[k_i, t_i] = self.occluder.segments_blocked(X[t_i], C[k_i])
+            st["centres_ray_cast"] += len(idx)
+            st["segments"] += len(k_i)
+            st["seconds"] += time.perf_counter() - t0
+            for row, i in enumerate(idx):
+                fresh[keys[i]] = mask[row]
+        out = [fresh[key] if key in fresh else cache[key] for key in keys]
+        if fresh:
+            if (len(cache) + len(fresh)) * T > 50_000_000:   # at most ~50 MB kept
+                cache.clear()
+            cache.update(fresh)
+        return out
 
     def prime_occlusion(self, centers) -> int:
         """Ray-cast the camera centres (K, 3) now (a candidate table: a lattice region's positions, a rig),

@@ -140,3 +140,17 @@ def test_only_reachable_targets_are_ray_cast_and_visibility_is_unchanged():
     assert 0 < (geo & blocked.reshape(3, 8, n)).sum()     # the soup hides some pairs in view
     assert Counting.cast < 0.6 * 24 * n                    # and about half the targets face away: not cast
     assert model.prime_occlusion(c.reshape(-1, 3)) == 0    # every centre already cached
+
+
+def test_cache_overflow_keeps_answers():
+    """Past ~50 MB the cache starts again; an evaluation that overflows it still gets every centre's answer."""
+    rng = np.random.default_rng(8)
+    verts, tris = _soup(rng, 200)
+    targets = Targets.from_arrays(rng.uniform(-0.5, 0.5, (2000, 3)), np.tile([0, 0, 1.0], (2000, 1)))
+    model = AccuracyModel(targets, occluder=MeshOccluder(verts * 0.5, tris, 1e-6))
+    first = rng.uniform(-3, 3, (30, 3))
+    model.prime_occlusion(first)
+    model._occlusion_cache.update({bytes([i % 256, i // 256]): np.zeros(2000, bool) for i in range(24_990)})
+    masks = model._occlusion_masks(np.vstack([first[:5], rng.uniform(-3, 3, (10, 3))]))
+    assert len(masks) == 15 and all(m.shape == (2000,) for m in masks)
+    assert len(model._occlusion_cache) == 10            # cleared, then only the new centres kept
