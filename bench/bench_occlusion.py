@@ -14,7 +14,7 @@ some camera), cameras on a radius-2.5 m sphere (α ≤ 60°).  Measures, in one 
 3. peak memory (ru_maxrss).
 
     python -m bench.bench_occlusion [--triangles 100000] [--targets 10000] [--cameras 64]
-        [--lattice 11 36] [--opt-evaluations 800] [--backend numpy|bvh]
+        [--lattice 11 36] [--opt-evaluations 600] [--backend numpy|bvh] [--no-write]
 """
 from __future__ import annotations
 
@@ -52,6 +52,14 @@ def _bvh_occluder(verts, tris):
     return mod.BVHOccluder(verts, tris, 1e-6)
 
 
+def _argline(args) -> str:
+    parts = []
+    for k, v in vars(args).items():
+        if k != "no_write":
+            parts.append(f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}")
+    return " ".join(parts)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--triangles", type=int, default=100_000)
@@ -59,9 +67,16 @@ def main():
     ap.add_argument("--cameras", type=int, default=64)
     ap.add_argument("--lattice", type=int, nargs=2, default=[11, 36], metavar=("N_ALPHA", "N_BETA"),
                     help="candidate lattice on the sphere (default: α every 6°, β every 10°)")
-    ap.add_argument("--opt-evaluations", type=int, default=800, help="networks for the optimisation part")
+    ap.add_argument("--opt-evaluations", type=int, default=600, help="networks for de-minimax")
     ap.add_argument("--backend", choices=["numpy", "bvh"], default="numpy", help="occluder for part 2")
+    ap.add_argument("--no-write", action="store_true", help="do not write bench/results/occlusion.md")
     args = ap.parse_args()
+    lines = []
+
+    def say(text):
+        print(text, flush=True)
+        lines.append(text)
+
     rng = np.random.default_rng(0)
     n = int(np.sqrt(args.targets))
     g = np.linspace(-0.5, 0.5, n)
@@ -76,7 +91,7 @@ def main():
     R, c = sphere.poses(al, be)
     cams = CameraBatch.from_poses(R[None], c[None], k)
     pairs = args.cameras * len(targets)
-    print(f"scene: {args.triangles:,} triangles, {args.cameras} cameras x {len(targets):,} targets = {pairs:,} pairs")
+    say(f"scene: {args.triangles:,} triangles, {args.cameras} cameras x {len(targets):,} targets = {pairs:,} pairs")
 
     # ---- 1. visibility of a fixed rig, both back ends
     t0 = time.perf_counter()
@@ -85,22 +100,22 @@ def main():
     vis = model.visibility(cams)[0]
     t_vis = time.perf_counter() - t0
     free = AccuracyModel(targets).visibility(cams)[0]
-    print(f"visibility with occlusion, numpy cube-map bins: {t_vis:.2f} s ({1e3 * t_vis / args.cameras:.0f} ms a "
+    say(f"visibility with occlusion, numpy cube-map bins: {t_vis:.2f} s ({1e3 * t_vis / args.cameras:.0f} ms a "
           f"camera); {int(free.sum()):,} pairs in view, {int(free.sum() - vis.sum()):,} of them occluded")
     bvh = _bvh_occluder(verts, tris)
     if bvh is not None:
         t0 = time.perf_counter()
         vis_bvh = AccuracyModel(targets, occluder=bvh).visibility(cams)[0]
         t_bvh = time.perf_counter() - t0
-        print(f"visibility with occlusion, mathutils.bvhtree (build included): {t_bvh:.2f} s; "
+        say(f"visibility with occlusion, mathutils.bvhtree (build included): {t_bvh:.2f} s; "
               f"{int((vis_bvh != vis).sum())} of {pairs:,} pairs differ from numpy")
     else:
-        print("mathutils not importable here: bvh back end not measured")
+        say("mathutils not importable here: bvh back end not measured")
     m_idx, t_idx = np.nonzero(free)
     pick = rng.choice(len(m_idx), size=min(300, len(m_idx)), replace=False)
     brute = TriangleOccluder(verts, tris, 1e-6).segments_blocked(targets.positions[t_idx[pick]], c[m_idx[pick]])
     agree = np.array_equal(brute, ~vis[m_idx[pick], t_idx[pick]])
-    print(f"brute-force check on {len(pick)} pairs: {'agrees' if agree else 'DISAGREES'}")
+    say(f"brute-force check on {len(pick)} pairs: {'agrees' if agree else 'DISAGREES'}")
     rig = model.evaluate_network(R, c, k)
 
     # ---- 2. optimisation of all the cameras on a lattice of candidates
@@ -110,7 +125,7 @@ def main():
     t0 = time.perf_counter()
     n_cand = model2.prime_occlusion(lattice.samples())
     t_prime = time.perf_counter() - t0
-    print(f"candidate table ({args.backend}): {n_cand} positions (lattice {args.lattice[0]} x {args.lattice[1]}) "
+    say(f"candidate table ({args.backend}): {n_cand} positions (lattice {args.lattice[0]} x {args.lattice[1]}) "
           f"ray-cast against {len(targets):,} targets in {t_prime:.1f} s")
     problem = AccuracyProblem(model2, lattice, args.cameras, k)
     t0 = time.perf_counter()
@@ -120,22 +135,31 @@ def main():
     draws = problem.bounds[:, 0] + (problem.bounds[:, 1] - problem.bounds[:, 0]) * rng.random((res.nfev, problem.dim))
     rv, ru = problem.evaluate(draws)
     best_random = min(zip(ru, rv))
-    print(f"de-minimax, {args.cameras} cameras on the lattice, {res.nfev} networks: {t_opt:.1f} s "
+    say(f"de-minimax, {args.cameras} cameras on the lattice, {res.nfev} networks: {t_opt:.1f} s "
           f"({1e3 * t_opt / res.nfev:.0f} ms a network); value {res.fun:.4g} ({res.unobservable} unobservable); "
           f"{cached - n_cand} centres ray-cast during the run")
-    print(f"  against: the random rig of part 1 {rig.value:.4g} ({rig.unobservable} unobservable); best of "
+    say(f"  against: the random rig of part 1 {rig.value:.4g} ({rig.unobservable} unobservable); best of "
           f"{res.nfev} random lattice networks {best_random[1]:.4g} ({best_random[0]} unobservable)")
     t0 = time.perf_counter()
     ex = minimise(problem, "exchange", seed=0)
     t_ex = time.perf_counter() - t0
-    print(f"exchange (Fedorov), {args.cameras} cameras on the lattice: {t_ex:.1f} s, {ex.nit} slot steps, "
+    say(f"exchange (Fedorov), {args.cameras} cameras on the lattice: {t_ex:.1f} s, {ex.nit} slot steps, "
           f"{ex.nfev:,} networks judged through the candidate table; value {ex.fun:.4g} ({ex.unobservable} "
           f"unobservable); {ex.message}")
-    total = t_prime + min(t_opt, t_ex)
+    total = t_prime + t_ex
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory: {peak:.0f} MB; visibility {t_vis:.1f} s, candidate table + faster optimisation {total:.1f} s; "
+    say(f"peak memory: {peak:.0f} MB; visibility {t_vis:.1f} s, candidate table + exchange {total:.1f} s "
+          f"(+ de-minimax {t_opt:.1f} s); "
           f"target < 60 s and < 2 GB: visibility {'met' if t_vis < 60 else 'NOT met'}, optimisation "
           f"{'met' if total < 60 else 'NOT met'}, memory {'met' if peak < 2048 else 'NOT met'}")
+    if not args.no_write:
+        out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "occlusion.md")
+        with open(out, "w") as fh:
+            fh.write("# Occlusion at scale (`python -m bench.bench_occlusion`)\n\n"
+                     "One run on this machine (2 cores, one BLAS thread; timings swing by ±50% between runs on the "
+                     "shared machine, ratios within a run hold).  Arguments: "
+                     f"`{_argline(args)}`"
+                     "\n\n```\n" + "\n".join(lines) + "\n```\n")
 
 
 if __name__ == "__main__":
