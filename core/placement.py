@@ -232,17 +232,8 @@ class RailRegion:
         Vertices at the same coordinates are merged and repeated edges kept once, so a curve exported as
         separate pieces still chains; the chains start at the rails' ends (vertices with an odd number of
         edges), then walk closed loops."""
-        v = np.asarray(vertices, dtype=float)
-        if v.size == 0 or v.size % 3 or not np.isfinite(v).all():
-            raise InputError(f"{name} region: the vertices must be finite (x, y, z) coordinates")
-        v = v.reshape(-1, 3)
-        e = np.asarray(edges)
-        if e.size == 0:
-            raise InputError(f"{name} region: there are no edges (lines) to put cameras on")
-        if e.ndim != 2 or e.shape[1] != 2 or not np.issubdtype(e.dtype, np.integer):
-            raise InputError(f"{name} region: edges must be pairs of vertex indices, got shape {e.shape}")
-        if e.min() < 0 or e.max() >= len(v):
-            raise InputError(f"{name} region: an edge refers to a vertex that does not exist")
+        v, e = _indexed(vertices, edges, 2, f"{name} region", "the vertices", "edges", "pairs",
+                        "there are no edges (lines) to put cameras on")
         unique, weld = np.unique(v, axis=0, return_inverse=True)   # merge vertices at equal coordinates
         e = weld.reshape(-1)[e]
         e = e[e[:, 0] != e[:, 1]]                                  # a point is no rail
@@ -298,6 +289,22 @@ class RailRegion:
 
     def to_json(self):
         return dict(self._json)
+
+
+def _indexed(vertices, elements, width: int, what: str, v_name: str, e_name: str, tuples: str, none: str):
+    """Vertices (V, 3) and index elements (E, width) checked: finite coordinates, integer indices in range."""
+    v = np.asarray(vertices, dtype=float)
+    if v.size == 0 or v.size % 3 or not np.isfinite(v).all():
+        raise InputError(f"{what}: {v_name} must be finite (x, y, z) coordinates")
+    v = v.reshape(-1, 3)
+    e = np.asarray(elements)
+    if e.size == 0:
+        raise InputError(f"{what}: {none}")
+    if e.ndim != 2 or e.shape[1] != width or not np.issubdtype(e.dtype, np.integer):
+        raise InputError(f"{what}: {e_name} must be {tuples} of vertex indices, got shape {e.shape}")
+    if e.min() < 0 or e.max() >= len(v):
+        raise InputError(f"{what}: {'an edge' if width == 2 else 'a triangle'} refers to a vertex that does not exist")
+    return v, e
 
 
 def _chains(edges: np.ndarray, n_vertices: int) -> list:
@@ -370,17 +377,8 @@ class VolumeRegion:
 
     def __init__(self, vertices, triangles, aim=None, name: str = "volume", parts=None,
                  pairs_per_chunk: int = 1 << 18):
-        v = np.asarray(vertices, dtype=float)
-        if v.size == 0 or v.size % 3 or not np.isfinite(v).all():
-            raise InputError(f"{name} region: the mesh's vertices must be finite (x, y, z) coordinates")
-        v = v.reshape(-1, 3)
-        t = np.asarray(triangles)
-        if t.size == 0:
-            raise InputError(f"{name} region: the mesh has no faces, so it encloses no volume to put cameras in")
-        if t.ndim != 2 or t.shape[1] != 3 or not np.issubdtype(t.dtype, np.integer):
-            raise InputError(f"{name} region: triangles must be triples of vertex indices, got shape {t.shape}")
-        if t.min() < 0 or t.max() >= len(v):
-            raise InputError(f"{name} region: a triangle refers to a vertex that does not exist")
+        v, t = _indexed(vertices, triangles, 3, f"{name} region", "the mesh's vertices", "triangles", "triples",
+                        "the mesh has no faces, so it encloses no volume to put cameras in")
         part = np.zeros(len(t), dtype=np.int64) if parts is None else np.asarray(parts, dtype=np.int64).reshape(-1)
         if len(part) != len(t):
             raise InputError(f"{name} region: {len(part)} part labels for {len(t)} triangles")
