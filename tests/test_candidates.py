@@ -163,3 +163,17 @@ def test_bounded_slot_search_chooses_what_the_full_search_chooses(propagation):
     assert a.nit == b.nit > 12                          # several cycles of moves, the same ones
     assert np.array_equal(a.x, b.x) and a.fun == b.fun
     assert a.history["best"] == b.history["best"]
+
+
+def test_fewest_cameras_with_exchange_on_a_lattice():
+    """The fewest-cameras search runs exchange at each count: the count found meets σ, one fewer does not (at
+    its best network), and no candidate is ray-cast twice across the counts."""
+    from core.analysis import fewest_cameras
+    problem = _lattice_problem(2)
+    problem.model.prime_occlusion(problem.sphere.samples())
+    cast = problem.model.occlusion_stats["centres_ray_cast"]
+    r = fewest_cameras(problem, 3.0e-5, 6, "exchange", seed=0)
+    rows = {row.count: row for row in r.rows}
+    assert r.count is not None and rows[r.count].meets and r.count - 1 in rows and not rows[r.count - 1].meets
+    assert rows[r.count].sigma_max <= 3.0e-5 < rows[r.count - 1].sigma_max
+    assert problem.model.occlusion_stats["centres_ray_cast"] == cast
