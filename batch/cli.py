@@ -162,6 +162,12 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
         st = job.model.occlusion_stats
         record["occlusion"] = {"centres_ray_cast": st["centres_ray_cast"], "segments": st["segments"],
                                "seconds": round(st["seconds"], 3)}
+        if st["seconds"] > 0.5 * wall and wall > 10 and not getattr(job.sphere, "discrete", False):
+            hint = (f"ray casting took {st['seconds']:.0f} of {wall:.0f} s ({st['centres_ray_cast']} camera "
+                    f"positions): a \"lattice\" of candidate positions ray-casts each once, before the run")
+            record["occlusion"]["hint"] = hint
+            if not quiet:
+                print(f"camnet: note: {hint}", file=sys.stderr)
     result = problem.result(res_x)
     rotation, center = problem.network(res_x)
     xs = problem.camera_params(res_x)                      # on a lattice: the nodes actually used
