@@ -92,7 +92,7 @@ def _optimiser_factory(name: str = "de-minimax"):
     optimiser needs it (de-minimax; mga and random run on numpy alone)."""
     if name in ("de-minimax", "default") and not dependencies.scipy_available():
         raise InputError(f"Optimise needs scipy for the de-minimax optimiser; install it with: "
-                         f"{dependencies.install_hint()} (or choose the mga or random optimiser)")
+                         f"{dependencies.install_hint()} (or choose the mga, random or exchange optimiser)")
     try:
         from .core.optimise import make_optimiser
     except ImportError as exc:
@@ -107,6 +107,23 @@ def _scipy_needed(exc: ImportError, what: str) -> InputError:
     if dependencies.scipy_available():
         raise exc
     return InputError(f"{what} needs scipy ({exc}); install it with: {dependencies.install_hint()}")
+
+
+def _optimiser_error(exc: InputError, s) -> InputError:
+    """core's optimiser error as the panel's: "Optimiser: ..." (unless it names the optimiser already), with
+    where to fix it for exchange's needs (the lattice, aimed cameras, no lose-one)."""
+    message = str(exc)
+    if message.lower().startswith("optimiser"):
+        return exc
+    hint = ""
+    if s.optimiser == "exchange":
+        if not s.lattice:
+            hint = " — turn on Placement > Candidate lattice"
+        elif s.orientation == "FREE":
+            hint = " — set Placement > Orientation to Aimed"
+        elif s.lose_one and not s.fewest:
+            hint = " — turn off Robustness > Judge by losing any one camera"
+    return InputError(f"Optimiser: {message}{hint}")
 
 
 class _SettingsOperator:
@@ -137,24 +154,26 @@ class _AccuracyRun:
         self.inputs = scene_io.optimise_inputs(context.scene, context.view_layer, s)
         problem = self.inputs.problem
         budget = dict(max_evaluations=s.max_evaluations or None, max_seconds=s.max_seconds or None)
-        if s.fewest:
-            from .core.analysis import FewestSearch
+        try:
+            if s.fewest:
+                from .core.analysis import FewestSearch
 
-            self.kind = "fewest"
-            self.opt = FewestSearch(problem, s.fewest_sigma, s.fewest_n_max, s.optimiser, seed=s.seed,
-                                    full_curve=s.fewest_full_curve, **budget)
-            self.opt.optimiser            # the first count's optimiser now: a bad budget is reported at once
-        else:
-            target = problem
-            if s.lose_one:
-                from .core.analysis import LoseOneCamera
+                self.kind = "fewest"
+                self.opt = FewestSearch(problem, s.fewest_sigma, s.fewest_n_max, s.optimiser, seed=s.seed,
+                                        full_curve=s.fewest_full_curve, **budget)
+                self.opt.optimiser        # the first count's optimiser now: a bad budget is reported at once
+            else:
+                target = problem
+                if s.lose_one:
+                    from .core.analysis import LoseOneCamera
 
-                target = LoseOneCamera(problem)
-            self.opt = make_optimiser(target, s.optimiser, seed=s.seed, **budget)
+                    target = LoseOneCamera(problem)
+                # exchange builds its candidate table here (one single-camera evaluation per candidate)
+                self.opt = make_optimiser(target, s.optimiser, seed=s.seed, **budget)
+        except InputError as exc:
+            raise _optimiser_error(exc, s) from None
 
     def finish(self, context, wall_start: float):
-        from .core.placement import ViewingSphere
-
         op, s, inputs, opt = self.operator, self.s, self.inputs, self.opt
         problem = inputs.problem
         fewest = None
@@ -176,10 +195,14 @@ class _AccuracyRun:
                       "seconds": float(res.seconds), "success": bool(res.success), "message": res.message,
                       "judged_by": "worst case after losing any one camera" if s.lose_one else "the whole network"}
         record["wall_seconds"] = time.perf_counter() - wall_start
+        if inputs.model.occluder is not None:             # as batch records it
+            st = inputs.model.occlusion_stats
+            record["occlusion"] = {"centres_ray_cast": int(st["centres_ray_cast"]), "segments": int(st["segments"]),
+                                   "seconds": round(float(st["seconds"]), 3)}
         result = problem.result(x)
         rotation, center = problem.network(x)
-        xs = np.asarray(x, dtype=float).reshape(problem.count, problem.group_size)
-        on_sphere = isinstance(problem.sphere, ViewingSphere) and not problem.free_orientation
+        xs = problem.camera_params(x)            # on a lattice: the nodes actually used (as batch reports them)
+        on_sphere = problem.on_sphere            # aimed cameras on the sphere (or a lattice of it): (α, β)
         names = [f"camnet camera {i + 1}" for i in range(problem.count)]
         cameras = [scene_io.PlacedCamera(names[i], rotation[i], center[i], xs[i, 0] if on_sphere else None,
                                          xs[i, 1] if on_sphere else None, xs[i].tolist())
@@ -212,6 +235,9 @@ class _StereoRun:
 
     def __init__(self, operator, context, s):
         self.operator, self.s = operator, s
+        if s.optimiser == "exchange" and s.stereo_problem != "BASELINE":
+            raise InputError("Optimiser: exchange chooses accuracy cameras from a candidate lattice; stereo rigs "
+                             "need de-minimax, mga or random")
         try:
             make_optimiser = _optimiser_factory(s.optimiser)
             self.inputs = scene_io.stereo_inputs(context.scene, context.view_layer, s)

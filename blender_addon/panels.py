@@ -196,6 +196,9 @@ def _draw_result(layout, scene, width=40):
         if space:
             where = PLACEMENT_LABELS.get(space.get("kind"), space.get("kind", ""))
             row("placement", f"{where}, {'free' if space.get('orientation') == 'free' else 'aimed'}")
+            if "lattice" in space:
+                row("lattice", " × ".join(str(int(n)) for n in space["lattice"]))
+                row("candidates", f"{int(space.get('candidates', 0))}")
         if str(o.get("judged_by", "")).startswith("worst case"):
             row("judged by", "losing any one")
         row("evaluations", f"{o.get('evaluations', 0)}")
@@ -310,6 +313,32 @@ class VIEW3D_PT_camnet_placement(_CamnetPanel, Panel):
             layout.prop(s, "aim_source")
             if s.aim_source == "OBJECT":
                 layout.prop(s, "aim_object", text="Object")
+        _draw_lattice(layout, context, s)
+
+
+def _draw_lattice(layout, context, s):
+    """The candidate lattice: a toggle, the nodes per parameter of the chosen placement, and how many candidate
+    positions that gives (or what is wrong)."""
+    layout.separator()
+    row = layout.row()
+    row.use_property_split = False            # the checkbox with its whole label (the sidebar is narrow)
+    row.prop(s, "lattice")
+    if not s.lattice:
+        return
+    names = scene_io.LATTICE_PARAMETERS.get(s.placement, ())
+    col = layout.column(align=True)
+    for field, name in zip(scene_io.LATTICE_FIELDS, names):
+        col.prop(s, field, text=f"{name} nodes")
+    width = _chars(context)
+    try:
+        text = scene_io.lattice_summary(context.scene, properties.settings_from(context.scene))
+    except InputError as exc:
+        col = layout.column()
+        col.alert = True
+        _wrapped(col, str(exc), width, icon="ERROR")
+        return
+    note = " Yaw, pitch and roll stay continuous." if s.orientation == "FREE" else ""
+    _wrapped(layout, f"{text}. With occluders each is ray-cast once, before the run.{note}", width, icon="INFO")
 
 
 class VIEW3D_PT_camnet_fewest(_CamnetPanel, Panel):
@@ -389,9 +418,37 @@ class VIEW3D_PT_camnet_optimiser(_CamnetPanel, Panel):
         layout.use_property_decorate = False
         s = context.scene.camnet
         layout.prop(s, "optimiser")
+        if s.optimiser == "exchange":
+            _draw_exchange_needs(layout, s, _chars(context))
         layout.prop(s, "seed")
         layout.prop(s, "max_evaluations")
         layout.prop(s, "max_seconds")
+
+
+def exchange_needs(s) -> list:
+    """What the exchange optimiser lacks in these settings (empty when it can run)."""
+    if s.method == "STEREO":
+        return ["Exchange chooses accuracy cameras; stereo rigs need de-minimax, mga or random."]
+    needs = []
+    if not s.lattice:
+        needs.append("Exchange needs the candidate lattice: turn on Placement > Candidate lattice.")
+    if s.orientation == "FREE":
+        needs.append("Exchange needs aimed cameras: set Placement > Orientation to Aimed.")
+    if s.lose_one and not s.fewest:
+        needs.append("Exchange judges the whole network: turn off Robustness > Judge by losing any one camera.")
+    return needs
+
+
+def _draw_exchange_needs(layout, s, width):
+    needs = exchange_needs(s)
+    col = layout.column(align=True)
+    if needs:
+        col.alert = True
+        for text in needs:
+            _wrapped(col, text, width, icon="ERROR")
+    else:
+        _wrapped(col, "One camera at a time over the candidates, until no single move improves (max evaluations "
+                      "0: no limit).", width, icon="INFO")
 
 
 class VIEW3D_PT_camnet_ellipsoids(_CamnetPanel, Panel):

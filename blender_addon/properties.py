@@ -117,6 +117,18 @@ class CAMNET_PG_settings(PropertyGroup):
                ("OBJECT", "Object", "The cameras look at an object's location (an empty)")])
     aim_object: PointerProperty(name="Aim object", type=bpy.types.Object,
                                 description="The object (an empty) the cameras look at")
+    lattice: BoolProperty(name="Candidate lattice", default=_D.lattice,
+                          description="Cameras only at the nodes of a lattice over the placement's parameters, each "
+                                      "node ray-cast once before the run (for big occluding scenes; needed by the "
+                                      "exchange optimiser)")
+    lattice_a: IntProperty(name="Nodes 1", default=_D.lattice_a, min=1, soft_min=2, soft_max=181,
+                           description="Lattice nodes along the first placement parameter (sphere α, box or volume "
+                                       "x, surface u, rail s); a bounded parameter's nodes include both ends")
+    lattice_b: IntProperty(name="Nodes 2", default=_D.lattice_b, min=1, soft_max=360,
+                           description="Lattice nodes along the second placement parameter (sphere β: equal steps "
+                                       "round the circle; box or volume y, surface v)")
+    lattice_c: IntProperty(name="Nodes 3", default=_D.lattice_c, min=1, soft_min=2, soft_max=101,
+                           description="Lattice nodes along the third placement parameter (box or volume z)")
     # fewest cameras for a tolerance
     fewest: BoolProperty(name="Fewest cameras", default=_D.fewest,
                          description="Optimise searches the fewest cameras (2, 3, … up to n max) whose best network "
@@ -173,7 +185,9 @@ class CAMNET_PG_settings(PropertyGroup):
         name="Optimiser", default=_D.optimiser,
         items=[("de-minimax", "DE + minimax", "Differential evolution and a minimax polish (camnet's default)"),
                ("mga", "Multicellular GA", "The paper's genetic algorithm"),
-               ("random", "Random search", "Uniformly random networks")])
+               ("random", "Random search", "Uniformly random networks"),
+               ("exchange", "Exchange", "Fedorov's exchange over a candidate lattice: one camera at a time until no "
+                                        "single move improves (needs the lattice and aimed cameras)")])
     seed: IntProperty(name="Seed", default=_D.seed, min=0, description="Same seed, same result")
     max_evaluations: IntProperty(name="Max evaluations", default=_D.max_evaluations, min=0,
                                  description="Budget in networks evaluated (0: the optimiser's default)")

@@ -89,6 +89,12 @@ class Settings:
     orientation: str = "AIM"                 # AIM (look at the aim / the sphere's centre) | FREE (yaw, pitch, roll)
     aim_source: str = "AUTO"                 # regions: AUTO (the targets' centroid) | OBJECT
     aim_object: str = ""
+    # a lattice of candidate positions (batch's "lattice"): cameras only at its nodes, each ray-cast once before
+    # the run; one whole number of nodes per placement parameter, the first n_params used (LATTICE_PARAMETERS)
+    lattice: bool = False
+    lattice_a: int = 11                      # sphere α; box and mesh volume x; surface u; rail s
+    lattice_b: int = 36                      # sphere β; box and mesh volume y; surface v
+    lattice_c: int = 9                       # box and mesh volume z
     # the questions users ask: fewest cameras for a tolerance, robustness to losing one, mounting error
     fewest: bool = False                     # Optimise searches the fewest cameras meeting fewest_sigma
     fewest_sigma: float = 5e-5               # required 1σ (sigma_max of every target), scene units
@@ -172,7 +178,8 @@ class OptimiseInputs:
     intrinsics: core.Intrinsics
     template: object | None              # the template camera object (None for typed-in intrinsics)
     model: core.AccuracyModel
-    sphere: object                       # the search space: a ViewingSphere or a core.placement region
+    sphere: object                       # the search space: a ViewingSphere or a core.placement region, or a
+                                         # core.candidates.LatticeRegion over one (the lattice on)
     problem: core.AccuracyProblem
     region_objects: list = field(default_factory=list)   # the objects the region was read from
 
@@ -716,6 +723,107 @@ def placement_summary(scene, settings: Settings) -> str:
     return ", ".join(parts) + "."
 
 
+# the placement parameters a lattice spaces its nodes along, in order (the region's n_params of them)
+LATTICE_PARAMETERS = {"SPHERE": ("α", "β"), "BOX": ("x", "y", "z"), "VOLUME": ("x", "y", "z"),
+                      "SURFACE": ("u", "v"), "RAIL": ("s",)}
+LATTICE_FIELDS = ("lattice_a", "lattice_b", "lattice_c")
+
+
+def lattice_points(settings: Settings) -> list:
+    """The nodes per placement parameter of the chosen placement (the first n_params of lattice_a, _b, _c)."""
+    names = LATTICE_PARAMETERS.get(settings.placement)
+    if names is None:
+        raise InputError(f"Placement: placement must be one of {', '.join(PLACEMENTS)}, got {settings.placement!r}")
+    return [getattr(settings, f) for f in LATTICE_FIELDS[:len(names)]]
+
+
+def lattice_region(region, settings: Settings):
+    """``region`` restricted to the settings' lattice (core.candidates.LatticeRegion, batch's ``"lattice"``);
+    core's InputError is prefixed "Placement lattice:" with the nodes given per parameter."""
+    from .core.candidates import LatticeRegion
+
+    points = lattice_points(settings)
+    try:
+        return LatticeRegion(region, points)
+    except InputError as exc:
+        message = str(exc)
+        if message.startswith("lattice: "):
+            message = message[len("lattice: "):]
+        given = ", ".join(f"{n} nodes {p}" for n, p in zip(LATTICE_PARAMETERS[settings.placement], points))
+        raise InputError(f"Placement lattice: {message} ({given})") from None
+
+
+class _LatticeShape:
+    """A stand-in region with the chosen placement's parameters (bounded, distinct positions), so the panel can
+    check a box, volume, surface or rail lattice with core's own rules without reading any mesh."""
+
+    def __init__(self, kind: str):
+        self.kind = {"BOX": "box", "VOLUME": "volume", "SURFACE": "surface", "RAIL": "rail"}[kind]
+        self.n_params = len(LATTICE_PARAMETERS[kind])
+        self.bounds = np.array([[0.0, 1.0]] * self.n_params)
+        self.periodic = np.zeros(self.n_params, dtype=bool)
+        self.aim = None
+
+    def param_positions(self, p):
+        p = np.asarray(p, dtype=float)
+        return np.concatenate([p, np.zeros(p.shape[:-1] + (3 - self.n_params,))], axis=-1)
+
+    def to_json(self):
+        return {"kind": self.kind}
+
+
+_LATTICE_SUMMARY: dict = {}
+
+
+def lattice_summary(scene, settings: Settings) -> str:
+    """A short line on the lattice for the panel — how many candidate positions it gives: on the sphere and in a
+    box the distinct positions, as Optimise ray-casts them (the sphere's pole is one position for every β, a
+    flat box's nodes coincide across its thin axis); for a volume, surface or rail the nodes (their positions
+    may coincide) — or the InputError Optimise would report.  Cheap: no mesh but a box's vertices is read, and
+    the last answer is remembered (panels redraw often)."""
+    from .core import placement
+
+    kind = settings.placement
+    points = lattice_points(settings)
+    region, bounds = None, None
+    if kind == "SPHERE":
+        # the centre does not change which nodes coincide: the sphere at the origin is counted
+        try:
+            region = core.ViewingSphere(radius=settings.radius, alpha_min=settings.alpha_min,
+                                        alpha_max=settings.alpha_max)
+        except InputError as exc:
+            raise InputError(f"Viewing sphere: {exc}") from None
+        bounds = (settings.radius, settings.alpha_min, settings.alpha_max)
+    elif kind == "BOX":
+        try:
+            lo, hi = world_bounds(region_objects(scene, settings)[0], f"Placement {PLACEMENTS[kind]}")
+            region, bounds = placement.BoxRegion(tuple(lo.tolist()), tuple(hi.tolist())), (*lo, *hi)
+        except InputError:
+            pass                      # the panel says what is wrong with the box; the nodes are counted here
+    key = (kind, tuple(points), bounds)
+    if key not in _LATTICE_SUMMARY:
+        _LATTICE_SUMMARY.clear()
+        shape = " × ".join(str(p) for p in points)
+        try:
+            if region is not None:
+                lattice = lattice_region(region, settings)
+                text = f"{len(lattice.samples()):,} candidate positions ({shape} nodes"
+                if kind == "SPHERE":
+                    text += f"; α every {lattice.step[0]:.4g}°, β every {lattice.step[1]:.4g}°"
+                text += ")"
+            else:
+                lattice = lattice_region(_LatticeShape(kind), settings)
+                nodes = int(np.prod(lattice.points))
+                text = f"{nodes:,} nodes ({shape}): at most {nodes:,} candidate positions"
+            _LATTICE_SUMMARY[key] = (True, text)
+        except InputError as exc:
+            _LATTICE_SUMMARY[key] = (False, str(exc))
+    ok, text = _LATTICE_SUMMARY[key]
+    if not ok:
+        raise InputError(text)
+    return text
+
+
 def _fewest_checks(settings: Settings) -> None:
     if not (math.isfinite(settings.fewest_sigma) and settings.fewest_sigma > 0):
         raise InputError(f"Fewest cameras: the required σ must be a positive length, got {settings.fewest_sigma!r}")
@@ -769,6 +877,8 @@ def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
     intrinsics, template = intrinsics_from_settings(settings, scene)
     model = model_from_settings(settings, targets, meshes)
     region, objects = region_from_settings(scene, settings, targets)
+    if settings.lattice:
+        region = lattice_region(region, settings)
     if settings.fewest:
         _fewest_checks(settings)
     elif settings.lose_one and settings.count < 3:
@@ -777,6 +887,10 @@ def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
     mounting_spec(settings)
     problem = core.AccuracyProblem(model, region, settings.count, intrinsics, settings.orientation == "FREE")
     problem.check_reachable()
+    if getattr(problem.sphere, "discrete", False):
+        # batch's order (batch/cli.py optimise): every candidate ray-cast once, up front, then only looked up
+        # (the reachability check above has ray-cast the same positions already for aimed cameras)
+        model.prime_occlusion(problem.sphere.samples())
     return OptimiseInputs(targets, meshes, intrinsics, template, model, region, problem, objects)
 
 
@@ -944,9 +1058,10 @@ def numbers(run: Run, ell: core.Ellipsoids, colour_range) -> dict:
                            "sensor_fit": k.sensor_fit, "resolution": list(k.resolution),
                            "shift_x": k.shift_x, "shift_y": k.shift_y, "focal_px": k.focal_px}
         sp = run.sphere
-        if isinstance(sp, core.ViewingSphere):
-            d["sphere"] = {"center": [float(v) for v in sp.center], "radius": sp.radius,
-                           "alpha_min": sp.alpha_min, "alpha_max": sp.alpha_max}
+        space = getattr(sp, "region", sp)          # a lattice's own region
+        if isinstance(space, core.ViewingSphere):
+            d["sphere"] = {"center": [float(v) for v in space.center], "radius": space.radius,
+                           "alpha_min": space.alpha_min, "alpha_max": space.alpha_max}
         if sp is not None:
             d["search_space"] = id_safe({**sp.to_json(), "orientation": "free" if run.free_orientation else "aim"})
         if run.cameras and all(c.alpha is not None and c.beta is not None for c in run.cameras):

@@ -1632,6 +1632,235 @@ def check_real_geometry_bad_inputs(ctx):
     for o in (wire, dots, low):
         assert o.name in scene().collection.objects
 
+# ------------------------------------------------------------------------------------------- candidate lattice
+# α every 10° over 0–70°, β every 30°: 7 x 12 + 1 (the pole) = 85 candidate positions.  Not up to α = 80°: the
+# sphere's centre is the centre target, seen from there at exactly the 80° incidence limit — a tie that the
+# last bit of rounding decides, differently in numpy 1.24 and 1.26
+LATTICE, ALPHA_MAX, CANDIDATES = (8, 12), 70.0, 85
+
+
+def lattice_scene():
+    """geometry_scene's 3 x 3 plane and template, and an occluder collection holding a post beside the plane
+    that hides the targets from the low cameras on its side (β near 0)."""
+    plane, cam, objs = geometry_scene()
+    occ = bpy.data.collections.new("Occluders")
+    scene().collection.children.link(occ)
+    post = add_mesh("post", box_verts((0.75, -0.15, 0.0), (0.95, 0.15, 1.0)), faces=BOX_FACES, collection=occ)
+    post.select_set(False)
+    bpy.context.view_layer.update()
+    return plane, cam, post
+
+
+def on_nodes(values, step, lo=0.0, period=None):
+    """True when every value is lo + k·step (k whole; modulo the period for β)."""
+    k = (np.asarray(values, dtype=float) - lo) / step
+    if period is not None:
+        k = np.mod(k, period / step)
+    return bool(np.all(np.abs(k - np.rint(k)) < 1e-9))
+
+
+def check_lattice_equals_batch(ctx):
+    """A candidate lattice over the sphere with an occluder collection: Optimise (de-minimax, then exchange)
+    stores batch's numbers, cameras and parameters for the same job ("lattice", "occluders", optimiser, seed,
+    budget); the cameras sit on lattice nodes (α, β multiples of the steps, stored as camnet_alpha/_beta); every
+    candidate is ray-cast exactly once; and the occluder does hide candidates' views."""
+    from dataclasses import replace
+
+    plane, cam, post = lattice_scene()
+    sio, opt = ctx.scene_io, bpy.ops.camnet.optimise
+    kw = dict(lattice=True, lattice_a=LATTICE[0], lattice_b=LATTICE[1], alpha_max=ALPHA_MAX,
+              occluder_collection="Occluders")
+    job = {**base_job(), "sphere": {"radius": 2.0, "alpha_max": ALPHA_MAX}, "lattice": list(LATTICE),
+           "occluders": {"collection": "Occluders"}}
+    # the occluder matters: some candidate → target views are blocked by the post (and none appear)
+    settings = replace(ctx.module.properties.settings_from(scene()), **kw)
+    inputs = sio.optimise_inputs(scene(), bpy.context.view_layer, settings)
+    bare = sio.optimise_inputs(scene(), bpy.context.view_layer, replace(settings, occluder_collection=""))
+    assert type(inputs.sphere).__name__ == "LatticeRegion" and list(inputs.sphere.points) == list(LATTICE)
+    pos = inputs.sphere.samples()
+    assert len(pos) == CANDIDATES, len(pos)
+    rot = ctx.core.look_at_rotation(pos, inputs.sphere.aim)
+    cams = ctx.core.CameraBatch.from_poses(rot[None], pos[None], inputs.intrinsics)
+    seen, seen_bare = inputs.model.visibility(cams)[0], bare.model.visibility(cams)[0]
+    blocked = int((seen_bare & ~seen).sum())
+    assert blocked >= 10 and not (seen & ~seen_bare).any(), blocked
+    assert inputs.model.occlusion_stats["centres_ray_cast"] == CANDIDATES    # the reachability check, the priming
+    out = {}
+    with batch_modules(ctx) as b:
+        for name, extra, opt_job in (("de-minimax", {}, {"name": "de-minimax", "seed": 0, "max_evaluations": 400}),
+                                     ("exchange", {"optimiser": "exchange", "max_evaluations": 0},
+                                      {"name": "exchange", "seed": 0})):
+            user = user_state()
+            assert opt(**kw, **extra) == {"FINISHED"}, name
+            assert user_state() == user, f"{name}: a user object changed"
+            d = numbers(ctx)
+            rep, outcome = b.run({**job, "optimiser": opt_job})
+            assert d["feasible"], f"{name}: an infeasible network proves little"
+            same_report(ctx, d, rep, f"lattice, {name}")
+            same_robustness(d, rep, f"lattice, {name}")
+            assert d["optimiser"]["name"] == rep["optimiser"]["name"] == name
+            assert d["optimiser"]["evaluations"] == rep["optimiser"]["evaluations"], name
+            assert d["optimiser"]["message"] == rep["optimiser"]["message"], name
+            params = np.array([c["params"] for c in outcome.cameras])
+            assert np.array_equal(np.array(d["params"]), params), (name, d["params"], params)
+            # on lattice nodes, as used: α = 10 k, β = 30 k, also on the camera objects
+            alpha, beta = np.array(d["alpha"]), np.array(d["beta"])
+            assert np.array_equal(np.c_[alpha, beta], params), name
+            assert on_nodes(alpha, 10.0) and on_nodes(beta, 30.0, period=360.0), (name, alpha, beta)
+            assert [c["alpha"] for c in rep["cameras"]] == alpha.tolist(), name
+            placed = [bpy.data.objects[n] for n in d["cameras"]]
+            assert [o["camnet_alpha"] for o in placed] == alpha.tolist() and \
+                [o["camnet_beta"] for o in placed] == beta.tolist(), name
+            assert d["sphere"]["radius"] == 2.0 and d["search_space"]["kind"] == "sphere"
+            assert list(d["search_space"]["lattice"]) == rep["search_space"]["lattice"] == list(LATTICE)
+            assert d["search_space"]["candidates"] == rep["search_space"]["candidates"] == CANDIDATES
+            # each candidate ray-cast once, in both
+            assert d["optimiser"]["occlusion"]["centres_ray_cast"] == rep["optimiser"]["occlusion"][
+                "centres_ray_cast"] == CANDIDATES, (d["optimiser"]["occlusion"], rep["optimiser"]["occlusion"])
+            out[name] = d["value"]
+    assert numbers(ctx)["optimiser"]["message"].startswith("exchange converged")
+    # the lattice off: the same settings give free (α, β) again
+    assert opt(occluder_collection="Occluders", alpha_max=ALPHA_MAX, max_evaluations=400) == {"FINISHED"}
+    d = numbers(ctx)
+    assert "lattice" not in d["search_space"] and not on_nodes(d["alpha"], 10.0)
+    s = scene().camnet
+    assert not s.lattice and s.optimiser == "de-minimax" and s.occluder_collection is None   # keywords do not stick
+    return {"lattice": out, "lattice_blocked": blocked}
+
+
+def check_lattice_bad_inputs(ctx):
+    """A lattice the placement cannot have (1 node for α or a box's x, too many nodes), exchange without the
+    lattice, with free orientation, with lose-one, with more cameras than candidates, for stereo: an ERROR
+    naming the input, the scene (and the previous result) unchanged."""
+    plane, cam, post = lattice_scene()
+    opt = bpy.ops.camnet.optimise
+    assert opt(max_evaluations=200) == {"FINISHED"}               # a previous result must survive
+    expect_error(opt, "Placement lattice: parameter 1 of the sphere region needs at least 2 points, got 1 "
+                      "(α nodes 1, β nodes 36)", lattice=True, lattice_a=1)
+    expect_error(opt, "Placement lattice: parameter 2 of the sphere region needs at least 1 points, got 0",
+                 lattice=True, lattice_b=0)
+    expect_error(opt, "Placement lattice: parameter 1 of the box region needs at least 2 points, got 1 "
+                      "(x nodes 1, y nodes 36, z nodes 9)", lattice=True, lattice_a=1, placement="BOX",
+                 region_object="zone")
+    expect_error(opt, "Placement lattice: lattice of 1,440,000 nodes is too fine", lattice=True, lattice_a=4000,
+                 lattice_b=360)
+    msg = expect_error(opt, "Optimiser: the exchange optimiser needs cameras on a lattice of candidates",
+                       optimiser="exchange")
+    assert msg.rstrip().endswith("turn on Placement > Candidate lattice"), msg
+    msg = expect_error(opt, "Optimiser: the exchange optimiser needs aimed cameras", optimiser="exchange",
+                       lattice=True, orientation="FREE")
+    assert msg.rstrip().endswith("set Placement > Orientation to Aimed"), msg
+    expect_error(opt, "Optimiser: the exchange optimiser works on plain accuracy problems (not with lose-one",
+                 optimiser="exchange", lattice=True, lose_one=True)
+    expect_error(opt, "Optimiser: exchange: 4 cameras but only 3 candidate positions on the lattice",
+                 optimiser="exchange", lattice=True, lattice_a=3, lattice_b=1, count=4)
+    expect_error(opt, "Optimiser: exchange chooses accuracy cameras", optimiser="exchange", method="STEREO")
+    # the scene's own settings too (not only keywords), and the panel's line says the same
+    s = scene().camnet
+    s.lattice, s.lattice_a = True, 1
+    expect_error(opt, "Placement lattice: parameter 1 of the sphere region needs at least 2 points")
+    s.lattice_a = 11
+    assert numbers(ctx)["command"] == "optimise" and "lattice" not in numbers(ctx)["search_space"]
+    # Evaluate does not use the search space: the lattice is no error there
+    users = place_user_cameras(ctx, WORKED_CLASSIC, prefix="rig")
+    for o in users:
+        o.select_set(True)
+    assert bpy.ops.camnet.evaluate(lattice=True, lattice_a=1) == {"FINISHED"}
+
+
+class FakeLayout:
+    """Records what a panel's draw() puts in the layout (background Blender draws no panels)."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def prop(self, data, name, text=None, **kw):
+        self.log.append(("prop", name, text))
+
+    def label(self, text="", icon="NONE", **kw):
+        self.log.append(("label", text, icon))
+
+    def operator(self, idname, **kw):
+        self.log.append(("operator", idname))
+
+    def prop_search(self, data, name, *args, **kw):
+        self.log.append(("prop", name, kw.get("text")))
+
+    def separator(self, **kw):
+        pass
+
+    def column(self, **kw):
+        return FakeLayout(self.log)
+
+    row = box = split = column
+
+
+def draw_panel(ctx, name):
+    """(props [(name, text)], text of every label joined) that panels.<name>.draw puts in the layout."""
+    log = []
+    getattr(ctx.module.panels, name).draw(types.SimpleNamespace(layout=FakeLayout(log)), bpy.context)
+    props = [(e[1], e[2]) for e in log if e[0] == "prop"]
+    return props, " ".join(e[1] for e in log if e[0] == "label")
+
+
+def check_lattice_panel(ctx):
+    """The Placement sub-panel: the lattice toggle, the nodes named by the chosen placement's parameters, the
+    number of candidate positions (the sphere's distinct ones: its pole once) or what is wrong; the Optimiser
+    sub-panel warns when exchange lacks what it needs."""
+    plane, cam, objs = geometry_scene()
+    s = scene().camnet
+    props, text = draw_panel(ctx, "VIEW3D_PT_camnet_placement")
+    assert ("lattice", None) in props and not any(p[0].startswith("lattice_") for p in props), props
+    s.lattice = True
+    props, text = draw_panel(ctx, "VIEW3D_PT_camnet_placement")
+    assert [p for p in props if p[0].startswith("lattice_")] == [("lattice_a", "α nodes"), ("lattice_b", "β nodes")]
+    assert "361 candidate positions (11 × 36 nodes; α every 8°, β every 10°)" in text, text
+    s.alpha_min, s.lattice_a, s.lattice_b = 10.0, 8, 12                # no pole: every node a position
+    assert "96 candidate positions (8 × 12 nodes; α every 10°, β every 30°)" in draw_panel(
+        ctx, "VIEW3D_PT_camnet_placement")[1]
+    s.alpha_min = 0.0
+    s.lattice_a = 1
+    text = draw_panel(ctx, "VIEW3D_PT_camnet_placement")[1]
+    assert "Placement lattice: parameter 1 of the sphere region needs at least 2 points, got 1" in text, text
+    s.lattice_a = 11
+    cases = (("BOX", "zone", ["x", "y", "z"], "candidate positions (11 × 12 × 9 nodes)"),
+             ("VOLUME", "octahedron", ["x", "y", "z"], "1,188 nodes (11 × 12 × 9): at most 1,188 candidate positions"),
+             ("SURFACE", "ceiling", ["u", "v"], "132 nodes (11 × 12): at most 132 candidate positions"),
+             ("RAIL", "rail", ["s"], "11 nodes (11): at most 11 candidate positions"))
+    for kind, obj, names, fragment in cases:
+        s.placement, s.region_object = kind, objs[obj]
+        props, text = draw_panel(ctx, "VIEW3D_PT_camnet_placement")
+        assert [p[1] for p in props if p[0].startswith("lattice_")] == [f"{n} nodes" for n in names], (kind, props)
+        assert fragment in text, (kind, text)
+    s.placement = "BOX"
+    assert "1,188 candidate positions" in draw_panel(ctx, "VIEW3D_PT_camnet_placement")[1]
+    flat = add_mesh("flat zone", [(-1.0, -1.0, 1.5), (1.0, -1.0, 1.5), (1.0, 1.0, 1.5), (-1.0, 1.0, 1.5)],
+                    faces=[(0, 1, 2, 3)])
+    s.region_object = flat                                               # a flat box: its z nodes coincide
+    assert "132 candidate positions (11 × 12 × 9 nodes)" in draw_panel(ctx, "VIEW3D_PT_camnet_placement")[1]
+    s.placement = "SPHERE"
+    # the Optimiser sub-panel: exchange's needs
+    s.optimiser = "exchange"
+    text = draw_panel(ctx, "VIEW3D_PT_camnet_optimiser")[1]
+    assert "until no single move improves" in text and "needs" not in text, text
+    s.lattice, s.orientation = False, "FREE"
+    text = draw_panel(ctx, "VIEW3D_PT_camnet_optimiser")[1]
+    assert "Exchange needs the candidate lattice" in text and "Exchange needs aimed cameras" in text, text
+    s.orientation, s.lattice, s.lose_one = "AIM", True, True
+    assert "Exchange judges the whole network: turn off Robustness > Judge by losing any one camera" in draw_panel(
+        ctx, "VIEW3D_PT_camnet_optimiser")[1]
+    s.method = "STEREO"
+    assert "stereo rigs need de-minimax, mga or random" in draw_panel(ctx, "VIEW3D_PT_camnet_optimiser")[1]
+    s.method, s.lose_one = "ACCURACY", False
+    # the result's table names the lattice
+    assert bpy.ops.camnet.optimise(max_evaluations=0) == {"FINISHED"}
+    log = []
+    ctx.module.panels._draw_result(FakeLayout(log), scene())
+    labels = [e[1] for e in log if e[0] == "label"]
+    assert "lattice" in labels and labels[labels.index("lattice") + 1: labels.index("lattice") + 4] == [
+        "11 × 12", "candidates", "121"], labels
+
+
 CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, check_same_seed_same_result,
           check_rerun_replaces, check_user_objects_untouched, check_evaluate_numbers, check_evaluate_keeps_result_cameras,
           check_undo_one_step, check_saved_blend_keeps_numbers, check_targets_from_mesh, check_operator_keywords,
@@ -1640,5 +1869,6 @@ CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, che
           check_stereo_bundled_scene, check_stereo_requirements_and_rerun, check_stereo_bad_inputs,
           check_sigma_map_and_weak_targets, check_vertex_group_sigma_map, check_occluder_collection,
           check_rail_from_curves, check_placement_regions_equal_batch, check_fewest_equals_batch,
-          check_robustness_equals_batch, check_real_geometry_bad_inputs]
+          check_robustness_equals_batch, check_real_geometry_bad_inputs, check_lattice_equals_batch,
+          check_lattice_bad_inputs, check_lattice_panel]
 NO_SCIPY_CHECKS = [check_register_twice, check_core_is_bundled, check_without_scipy]

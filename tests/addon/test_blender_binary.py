@@ -40,6 +40,13 @@ def test_checks_in_blender_binary(addon, addon_zip, tmp_path, capsys):
     robust = checks.check_robustness_equals_batch(addon)
     for key, value in got["robustness_equals_batch"]["numbers"].items():
         assert checks.rel(value, robust[key]) < 1e-9, (key, value, robust[key])
+    # a candidate lattice with an occluder collection (de-minimax and exchange): the same networks' numbers
+    mine = checks.check_lattice_equals_batch(addon)
+    lattice = mine["lattice"]
+    assert got["lattice_equals_batch"]["numbers"]["lattice_blocked"] == mine["lattice_blocked"]   # the same views hidden
+    assert set(got["lattice_equals_batch"]["numbers"]["lattice"]) == set(lattice) == {"de-minimax", "exchange"}
+    for what, value in got["lattice_equals_batch"]["numbers"]["lattice"].items():
+        assert checks.rel(value, lattice[what]) < 1e-9, (what, value, lattice[what])
     det = data["checks"]["detectability_bundled_scene"]["numbers"]["detectability"]
     assert det["n_cameras"] == 2 and abs(det["gamma"] - det["core_gamma"]) < 0.01
     with capsys.disabled():

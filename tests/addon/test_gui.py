@@ -86,15 +86,24 @@ def test_gui_methods_modal_cancel_screenshots(addon_zip, tmp_path):
 def test_gui_real_geometry_fewest_modal_cancel_screenshot(addon_zip, tmp_path):
     """Cameras on a rail curve, Fewest cameras (the counts optimised step by step, modal) with mounting error;
     a second run ESC-cancelled leaves the scene unchanged; the Placement, Fewest cameras and Robustness panels
-    and the result's table draw without a Python error in Blender 3.4."""
+    and the result's table draw without a Python error in Blender 3.4; then the candidate lattice (the Placement
+    panel's lattice lines, the Optimiser panel's exchange notes) and exchange over the sphere's lattice, modal,
+    the cameras on lattice nodes."""
     shot, panels = tmp_path / "addon-real-geometry.png", tmp_path / "addon-real-geometry-panels.png"
-    data, _ = gui(addon_zip, tmp_path, "--geometry", "--screenshot", shot, "--panels-screenshot", panels)
+    lattice = tmp_path / "addon-lattice.png"
+    data, _ = gui(addon_zip, tmp_path, "--geometry", "--screenshot", shot, "--panels-screenshot", panels,
+                  "--lattice-screenshot", lattice)
     steps = [s["step"] for s in data["steps"]]
     for expected in ("ok: Fewest cameras on a rail runs modal", "ok: the counts 2-4 were optimised step by step",
                      "ok: the fewest cameras meeting σ placed on the rail", "ok: the cameras are on the rail",
                      "ok: N-1 and mounting figures stored", "ok: ESC cancelled the fewest run and left the scene unchanged",
-                     "ok: screenshot saved"):
+                     "ok: screenshot saved", "ok: exchange over the sphere's lattice runs modal",
+                     "ok: exchange ran step by step over 97 candidates", "ok: the cameras sit on lattice nodes"):
         assert expected in steps, steps
-    assert shot.stat().st_size > 10000 and panels.stat().st_size > 10000
+    lattice_panels = tmp_path / "addon-lattice-panels.png"
+    assert shot.stat().st_size > 10000 and panels.stat().st_size > 10000 and lattice.stat().st_size > 10000
+    assert lattice_panels.stat().st_size > 10000
     keep(shot, "addon-real-geometry.png")
     keep(panels, "addon-real-geometry-panels.png")
+    keep(lattice, "addon-lattice.png")
+    keep(lattice_panels, "addon-lattice-panels.png")

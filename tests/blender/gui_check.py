@@ -39,6 +39,7 @@ def parse_args():
     p.add_argument("--detectability-screenshot", help="with --methods: the detectability result's screenshot")
     p.add_argument("--unmet-screenshot", help="with --methods: the stereo baseline (requirements not met)")
     p.add_argument("--panels-screenshot", help="with --geometry: the settings' panels once the result is cleared")
+    p.add_argument("--lattice-screenshot", help="with --geometry: exchange over a candidate lattice on the sphere")
     p.add_argument("--geometry", action="store_true", help="cameras on a rail curve, Fewest cameras and mounting "
                                                            "error instead (modal, ESC-cancelled, a screenshot)")
     p.add_argument("--timeout", type=float, default=150.0)
@@ -581,6 +582,64 @@ def script_geometry():
             a.tag_redraw()
         yield 1.0
         yield from screenshot(ARGS.panels_screenshot)
+    yield from lattice_phase(s, win)
+
+
+def redraw(win):
+    for a in win.screen.areas:
+        a.tag_redraw()
+
+
+def lattice_phase(s, win):
+    """The candidate lattice: the Placement panel's lattice lines (a rail's s, the sphere's α and β, a bad value)
+    and the Optimiser panel's exchange notes drawn without a Python error; exchange over the sphere's lattice
+    runs modal and places the cameras on lattice nodes."""
+    panels = sys.modules["camnet.panels"]
+    cls = panels.VIEW3D_PT_camnet_optimiser          # (test only) open, so that its body is drawn too
+    bpy.utils.unregister_class(cls)
+    cls.bl_options = set()
+    bpy.utils.register_class(cls)
+    s.fewest = s.mounting = False
+    s.optimiser, s.max_evaluations = "exchange", 0
+    redraw(win)
+    yield 0.5                                        # exchange without the lattice: the panel warns
+    s.lattice = True
+    redraw(win)
+    yield 0.5                                        # a rail's lattice: s nodes
+    s.placement, s.radius, s.lattice_a, s.lattice_b = "SPHERE", 2.5, 1, 12
+    redraw(win)
+    yield 0.5                                        # 1 node for α: the panel says what is wrong
+    s.lattice_a = 9
+    redraw(win)
+    yield 0.5
+    ret = invoke_optimise()
+    check(ret == {"RUNNING_MODAL"}, "exchange over the sphere's lattice runs modal", returned=sorted(ret))
+    polls, gens = yield from wait_until_stopped(30.0, 0.05)
+    coll = result_collection()
+    d = coll["camnet"].to_dict()
+    check(d["optimiser"]["name"] == "exchange" and d["search_space"]["candidates"] == 97
+          and d["optimiser"]["generations"] >= len(alpha := d["alpha"]),
+          "exchange ran step by step over 97 candidates", ended=d["optimiser"]["message"],
+          generations=d["optimiser"]["generations"], polled_generations=len(gens))
+    beta = d["beta"]
+    check(all(abs(a / 10.0 - round(a / 10.0)) < 1e-9 for a in alpha) and
+          all(abs(b / 30.0 - round(b / 30.0)) < 1e-9 for b in beta), "the cameras sit on lattice nodes",
+          alpha=alpha, beta=beta)
+    REPORT["lattice"] = {"value": d["value"], "evaluations": d["optimiser"]["evaluations"],
+                         "wall_seconds": d["optimiser"]["wall_seconds"]}
+    redraw(win)
+    yield 1.0
+    if ARGS.lattice_screenshot:
+        yield from screenshot(ARGS.lattice_screenshot)
+        # then the settings: the result cleared and (test only) Targets and Cameras taken out of the sidebar, so
+        # that Placement's lattice lines and Optimiser's exchange note are in the picture
+        with bpy.context.temp_override(window=win):
+            check(bpy.ops.camnet.clear() == {"FINISHED"}, "lattice result cleared")
+        for cls in (panels.VIEW3D_PT_camnet_targets, panels.VIEW3D_PT_camnet_cameras):
+            bpy.utils.unregister_class(cls)
+        redraw(win)
+        yield 1.0
+        yield from screenshot(ARGS.lattice_screenshot.replace(".png", "-panels.png"))
 
 
 def main():
