@@ -128,9 +128,11 @@ class AccuracyProblem:
     def check_reachable(self) -> None:
         never = self.unreachable_targets()
         if len(never):
-            s = self.sphere
+            s = getattr(self.sphere, "region", self.sphere)      # a lattice's own region
             where = (f"the viewing sphere (radius {s.radius:g}, alpha {s.alpha_min:g}-{s.alpha_max:g} degrees)"
                      if isinstance(s, ViewingSphere) else f"the {s.to_json()['kind']} region")
+            if getattr(self.sphere, "discrete", False):
+                where = f"the candidate lattice of {where}"
             raise InputError(
                 f"{len(never)} of {len(self.model.targets)} targets (first: target {never[0] + 1}) cannot be seen "
                 f"from two positions of {where}: widen the search space, move it or change the lens")
