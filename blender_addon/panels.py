@@ -397,6 +397,13 @@ class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
         layout.use_property_decorate = False
         s = context.scene.camnet
         layout.prop(s, "max_incidence")
+        for toggle, low, high in (("standoff", "standoff_min", "standoff_max"),
+                                  ("depth_limits", "depth_near", "depth_far")):
+            layout.prop(s, toggle)
+            if getattr(s, toggle):
+                col = layout.column(align=True)
+                col.prop(s, low)
+                col.prop(s, high)
         layout.prop(s, "self_occlusion")
         layout.prop(s, "occluder_collection")
         layout.prop(s, "noise")

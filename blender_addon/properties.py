@@ -159,6 +159,20 @@ class CAMNET_PG_settings(PropertyGroup):
     # model
     max_incidence: FloatProperty(name="Max incidence (°)", default=_D.max_incidence, soft_min=1.0, soft_max=89.0,
                                  description="A target is seen only under an incidence angle below this")
+    standoff: BoolProperty(name="Stand-off limits", default=_D.standoff,
+                           description="A target counts as seen only between a minimum and a maximum distance from "
+                                       "the camera (batch's \"standoff\")")
+    standoff_min: FloatProperty(name="Distance min", default=_D.standoff_min, min=0.0, subtype="DISTANCE",
+                                unit="LENGTH", description="Closest camera-to-target distance")
+    standoff_max: FloatProperty(name="Distance max", default=_D.standoff_max, min=0.0, subtype="DISTANCE",
+                                unit="LENGTH", description="Farthest camera-to-target distance")
+    depth_limits: BoolProperty(name="Depth of field", default=_D.depth_limits,
+                               description="A target counts as seen only at depths (along the optical axis) where "
+                                           "it is in focus (batch's \"depth_range\")")
+    depth_near: FloatProperty(name="Depth near", default=_D.depth_near, min=0.0, subtype="DISTANCE", unit="LENGTH",
+                              description="Nearest depth in focus")
+    depth_far: FloatProperty(name="Depth far", default=_D.depth_far, min=0.0, subtype="DISTANCE", unit="LENGTH",
+                             description="Farthest depth in focus")
     self_occlusion: BoolProperty(name="Self-occlusion", default=_D.self_occlusion,
                                  description="The target meshes hide targets behind them (ray casting)")
     occluder_collection: PointerProperty(name="Occluders", type=bpy.types.Collection, poll=_is_not_result,

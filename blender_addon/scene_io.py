@@ -107,6 +107,12 @@ class Settings:
     mounting_samples: int = 200
     # model
     max_incidence: float = 80.0
+    standoff: bool = False                   # targets count as seen only within [standoff_min, standoff_max]
+    standoff_min: float = 0.0                # of the camera (batch's "standoff"), scene units
+    standoff_max: float = 10.0
+    depth_limits: bool = False               # in focus only at depths [depth_near, depth_far] along the
+    depth_near: float = 0.1                  # optical axis (batch's "depth_range"), scene units
+    depth_far: float = 10.0
     self_occlusion: bool = True              # the target meshes hide what is behind them (as batch does)
     occluder_collection: str = ""            # a collection whose meshes also hide targets ("" = none)
     noise: str = "anisotropic"               # anisotropic | isotropic | constant
@@ -581,8 +587,18 @@ def model_from_settings(settings: Settings, targets: core.Targets, target_object
     noise = core.NoiseModel(settings.noise, settings.sigma0 if settings.noise == "constant" else None)
     hiding = occluder_objects(settings, target_objects)
     occluder = occluder_from_objects(hiding, targets) if hiding else None
+    limits = {}
+    for on, key, lo, hi, what in ((settings.standoff, "standoff_range", settings.standoff_min, settings.standoff_max,
+                                   "Model stand-off"),
+                                  (settings.depth_limits, "depth_range", settings.depth_near, settings.depth_far,
+                                   "Model depth of field")):
+        if on:
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+                raise InputError(f"{what}: needs 0 ≤ min < max, got {lo:g} and {hi:g}")
+            limits[key] = (float(lo), float(hi))
     return core.AccuracyModel(targets, max_incidence=settings.max_incidence, noise=noise,
-                              propagation=settings.propagation, criterion=settings.criterion, occluder=occluder)
+                              propagation=settings.propagation, criterion=settings.criterion, occluder=occluder,
+                              **limits)
 
 
 def sphere_from_settings(settings: Settings, targets: core.Targets) -> core.ViewingSphere:

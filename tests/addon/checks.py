@@ -1861,6 +1861,41 @@ def check_lattice_panel(ctx):
         "11 × 12", "candidates", "121"], labels
 
 
+def check_limits_equal_batch(ctx):
+    """Stand-off and depth-of-field limits: Optimise equals batch's job with "standoff" / "depth_range"; Evaluate
+    of a rig loses exactly the views core says they take away; bad limits are errors that change nothing."""
+    plane, cam, objs = geometry_scene()
+    opt = bpy.ops.camnet.optimise
+    with batch_modules(ctx) as b:
+        for what, kw, job in [
+            ("stand-off", dict(standoff=True, standoff_min=1.5, standoff_max=2.2), {"standoff": [1.5, 2.2]}),
+            ("depth of field", dict(depth_limits=True, depth_near=1.4, depth_far=2.1), {"depth_range": [1.4, 2.1]}),
+        ]:
+            assert opt(**kw) == {"FINISHED"}, what
+            d = numbers(ctx)
+            rep, _ = b.run({**base_job(), "sphere": {"center": "auto", "radius": 2.0}, **job})
+            assert d["feasible"], what
+            same_report(ctx, d, rep, what)
+    expect_error(opt, "Model stand-off: needs 0 ≤ min < max, got 2 and 1.5", standoff=True, standoff_min=2.0,
+                 standoff_max=1.5)
+    expect_error(opt, "Model depth of field: needs 0 ≤ min < max", depth_limits=True, depth_near=-1.0,
+                 depth_far=2.0)
+    # Evaluate: a tight stand-off band removes views, as core computes them
+    users = place_user_cameras(ctx, WORKED_CLASSIC)
+    for o in users:
+        o.select_set(True)
+    assert bpy.ops.camnet.evaluate() == {"FINISHED"}
+    free = numbers(ctx)["views"]
+    assert bpy.ops.camnet.evaluate(standoff=True, standoff_min=0.0, standoff_max=2.0) == {"FINISHED"}
+    banded = numbers(ctx)["views"]
+    rot, center, intr = ctx.scene_io.camera_network(users, scene())
+    targets, _ = core_model(ctx, n=3)                  # geometry_scene's 3 x 3 plane (flat: it hides nothing)
+    ref = ctx.core.AccuracyModel(targets, standoff_range=(0.0, 2.0)).evaluate_network(rot, center, intr)
+    assert banded == ref.views.astype(int).tolist()
+    assert sum(banded) < sum(free), (banded, free)
+    return {"views_removed_by_standoff": int(sum(free) - sum(banded))}
+
+
 CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, check_same_seed_same_result,
           check_rerun_replaces, check_user_objects_untouched, check_evaluate_numbers, check_evaluate_keeps_result_cameras,
           check_undo_one_step, check_saved_blend_keeps_numbers, check_targets_from_mesh, check_operator_keywords,
@@ -1870,5 +1905,5 @@ CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, che
           check_sigma_map_and_weak_targets, check_vertex_group_sigma_map, check_occluder_collection,
           check_rail_from_curves, check_placement_regions_equal_batch, check_fewest_equals_batch,
           check_robustness_equals_batch, check_real_geometry_bad_inputs, check_lattice_equals_batch,
-          check_lattice_bad_inputs, check_lattice_panel]
+          check_lattice_bad_inputs, check_lattice_panel, check_limits_equal_batch]
 NO_SCIPY_CHECKS = [check_register_twice, check_core_is_bundled, check_without_scipy]
