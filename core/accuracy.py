@@ -359,7 +359,7 @@ class AccuracyModel:
         self._occlusion_masks(uniq)
         return int(new)
 
-    def _camera_terms(self, cams: CameraBatch) -> dict:
+    def _camera_terms(self, cams: CameraBatch, occlusion: bool = True) -> dict:
         """Per-camera quantities of one evaluation, computed once and shared by every block of targets."""
         P, M = cams.shape
         R = cams.rotation
@@ -371,7 +371,7 @@ class AccuracyModel:
             "bounds": image_bounds(f, cams.principal[..., 0, None], cams.principal[..., 1, None],
                                    cams.size[..., 0, None], cams.size[..., 1, None]),
             "kmap": kmap.transpose(0, 3, 2, 1).reshape(P, 6, 6 * M),          # [p, k, (i, m)]
-            "occlusion": self._occlusion_table(cams.center.reshape(-1, 3), P, M),
+            "occlusion": self._occlusion_table(cams.center.reshape(-1, 3), P, M) if occlusion else None,
         }
 
     def _information_block(self, cams: CameraBatch, terms: dict, t0: int, t1: int, want_visible: bool = False,
@@ -447,7 +447,7 @@ class AccuracyModel:
             normal, middle = normal.transpose(0, 2, 1), middle.transpose(0, 2, 1)        # ^ Σ w⁴ Jᵀ Λp J
         return info.transpose(0, 2, 1), normal, middle, views, (vis.copy() if want_visible else None)
 
-    def _blocks(self, cams: CameraBatch):
+    def _blocks(self, cams: CameraBatch, occlusion: bool = True):
         """Split (networks × targets) into blocks of about ``_BLOCK_ELEMENTS`` (network, camera, target) pairs.
 
         Blocks keep a few hundred targets contiguous (long inner loops) and take as many networks as fit, so
@@ -458,7 +458,7 @@ class AccuracyModel:
         T = len(self.targets)
         t_step = max(1, min(T, _BLOCK_ELEMENTS // M))
         p_step = max(1, _BLOCK_ELEMENTS // (M * t_step))
-        terms = self._camera_terms(cams)
+        terms = self._camera_terms(cams, occlusion)
         scratch = _Scratch()
         for p0 in range(0, P, p_step):
             p1 = min(P, p0 + p_step)
@@ -527,11 +527,12 @@ class AccuracyModel:
         return worst, unobservable
 
     @_quiet_fp
-    def visibility(self, cams: CameraBatch) -> np.ndarray:
-        """(P, M, T) bool: which camera sees which target (all visibility tests, occluders included)."""
+    def visibility(self, cams: CameraBatch, occlusion: bool = True) -> np.ndarray:
+        """(P, M, T) bool: which camera sees which target (all visibility tests; occluders unless
+        ``occlusion`` is False)."""
         P, M = cams.shape
         out = np.empty((P, M, len(self.targets)), dtype=bool)
-        for p0, p1, sub, terms, t0, t1, sc in self._blocks(cams):
+        for p0, p1, sub, terms, t0, t1, sc in self._blocks(cams, occlusion):
             out[p0:p1, :, t0:t1] = self._information_block(sub, terms, t0, t1, True, sc)[4]
         return out
 

@@ -121,8 +121,10 @@ class MeshOccluder:
     def _bin_of(u, v, box, g: int) -> np.ndarray:
         """Bin index (row-major, g x g over ``box``) of face-plane points (u, v)."""
         u0, u1, v0, v1 = box
-        bx = np.clip(((u - u0) * (g / max(u1 - u0, 1e-300))).astype(np.int64), 0, g - 1)
-        by = np.clip(((v - v0) * (g / max(v1 - v0, 1e-300))).astype(np.int64), 0, g - 1)
+        # clipped as floats, then cast: far or clipped triangles project to huge (u, v), and a footprint of one
+        # direction has zero width (every point then falls in bin 0, where its triangles are listed too)
+        bx = np.clip((u - u0) * (g / max(u1 - u0, 1e-300)), 0, g - 1).astype(np.int64)
+        by = np.clip((v - v0) * (g / max(v1 - v0, 1e-300)), 0, g - 1).astype(np.int64)
         return by * g + bx
 
     def _bin_face(self, ids: np.ndarray, corners: np.ndarray, box, eps: float):

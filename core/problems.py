@@ -113,16 +113,39 @@ class AccuracyProblem:
     def unreachable_targets(self) -> np.ndarray:
         """Indices of targets seen from fewer than two sampled positions of the search space.
 
-        The region is sampled (the sphere every 2° in α and β); cameras look at the aim.  Such targets are
-        unobservable from any network, so no optimiser can help.  With free orientation the check is skipped
-        (a camera may turn to any target).
+        The region is sampled (the sphere every 2° in α and β; a lattice: its candidates); cameras look at the
+        aim.  Such targets are unobservable from any network, so no optimiser can help.  With free orientation
+        the check is skipped (a camera may turn to any target).
+
+        With occluders, each sampled position would cost a ray cast of every target (thousands of positions
+        against a large scene: minutes), so positions are taken in batches in a fixed shuffled order and only
+        the targets not yet seen twice are ray-cast, from the positions that see them geometrically; the
+        answer is the same as casting everything.  A lattice's candidates are ray-cast whole instead (they
+        are the positions the optimisers will use, and stay cached).
         """
         if self.free_orientation:
             return np.zeros(0, dtype=np.int64)
         center = self.sphere.samples()
         rotation = look_at_rotation(center, self._aim)
-        cams = CameraBatch.from_poses(rotation[None], center[None], self.intrinsics)
-        seen = self.model.visibility(cams)[0].sum(axis=0)
+        model = self.model
+        if model.occluder is None or getattr(self.sphere, "discrete", False):
+            cams = CameraBatch.from_poses(rotation[None], center[None], self.intrinsics)
+            seen = model.visibility(cams)[0].sum(axis=0)
+            return np.flatnonzero(seen < 2)
+        X = model.targets.positions
+        seen = np.zeros(len(X), dtype=np.int64)
+        order = np.random.default_rng(0).permutation(len(center))
+        for s0 in range(0, len(order), 64):
+            pending = np.flatnonzero(seen < 2)
+            if len(pending) == 0:
+                break
+            idx = order[s0:s0 + 64]
+            cams = CameraBatch.from_poses(rotation[idx][None], center[idx][None], self.intrinsics)
+            geo = model.visibility(cams, occlusion=False)[0][:, pending]         # (B, pending)
+            b, t = np.nonzero(geo)
+            if len(b):
+                clear = ~model.occluder.segments_blocked(X[pending[t]], center[idx][b])
+                seen[pending] += np.bincount(t[clear], minlength=len(pending))
         return np.flatnonzero(seen < 2)
 
     def check_reachable(self) -> None:

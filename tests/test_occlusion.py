@@ -154,3 +154,30 @@ def test_cache_overflow_keeps_answers():
     masks = model._occlusion_masks(np.vstack([first[:5], rng.uniform(-3, 3, (10, 3))]))
     assert len(masks) == 15 and all(m.shape == (2000,) for m in masks)
     assert len(model._occlusion_cache) == 10            # cleared, then only the new centres kept
+
+
+def test_reachability_with_occluders_casts_little_and_answers_the_same():
+    """Targets under a low roof are seen from no sphere position: the batched, pending-only check finds
+    exactly those the full visibility of every sampled position finds, ray-casting far fewer segments."""
+    from core import AccuracyProblem, CameraBatch
+    from core.camera import look_at_rotation
+    targets = Targets.from_arrays(np.c_[np.random.default_rng(3).uniform(-0.5, 0.5, (60, 2)), np.zeros(60)],
+                                  np.tile([0, 0, 1.0], (60, 1)))
+    roof_v, roof_t = _box((-0.6, -0.6, 0.05), (0.0, 0.0, 0.08))      # covers the -x, -y quarter
+    counted = []
+
+    class Counting(MeshOccluder):
+        def segments_blocked(self, starts, ends):
+            counted.append(len(starts))
+            return super().segments_blocked(starts, ends)
+
+    model = AccuracyModel(targets, occluder=Counting(roof_v, roof_t, 1e-6))
+    problem = AccuracyProblem(model, ViewingSphere(radius=2.0, alpha_max=70), 3, WORKED_INTRINSICS)
+    lazy = problem.unreachable_targets()
+    c = problem.sphere.samples()
+    full = AccuracyModel(targets, occluder=TriangleOccluder(roof_v, roof_t, 1e-6)).visibility(
+        CameraBatch.from_poses(look_at_rotation(c, problem._aim)[None], c[None], WORKED_INTRINSICS))[0]
+    expected = np.flatnonzero(full.sum(axis=0) < 2)
+    hidden = (targets.positions[:, 0] < -0.05) & (targets.positions[:, 1] < -0.05)
+    assert len(expected) > 0 and np.array_equal(lazy, expected) and hidden[expected].all()
+    assert sum(counted) < 0.2 * full.size
