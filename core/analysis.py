@@ -190,6 +190,7 @@ class LoseOneCamera:
         self.dim, self.bounds, self.periodic = problem.dim, problem.bounds, problem.periodic
         self.group_size, self.count = problem.group_size, problem.count
         self.model, self.intrinsics, self.sphere = problem.model, problem.intrinsics, problem.sphere
+        self.smooth = problem.smooth                 # on a lattice the optimisers skip gradient polishing
         m = problem.count
         self._keep = np.array([[j for j in range(m) if j != i] for i in range(m)])   # (M, M-1)
 

@@ -26,7 +26,7 @@ from .base import Optimiser
 
 class Exchange(Optimiser):
     name = "exchange"
-    defaults = dict(starts=32, bounded=True, max_evaluations_default=None)
+    defaults = dict(starts=32, bounded=True)
 
     def _setup(self):
         from ..candidates import CandidateTable
