@@ -10,7 +10,8 @@ from __future__ import annotations
 import os
 import sys
 
-WORKS_WITHOUT = "Evaluate, the ellipsoids and Clear results work without it; Optimise needs it"
+WORKS_WITHOUT = ("Evaluate, the ellipsoids, Clear results and accuracy Optimise with the mga, random or exchange "
+                 "optimiser work without it; the de-minimax optimiser, detectability and stereo need it")
 
 
 _available: bool | None = None

@@ -68,9 +68,10 @@ class VIEW3D_PT_camnet(_CamnetPanel, Panel):
         if not dependencies.scipy_available():
             box = layout.box()
             box.alert = True
-            _wrapped(box, "scipy is missing: Optimise needs it. Install it with: " + dependencies.install_hint(short=True),
-                     width, icon="ERROR")
-            _wrapped(box, "Evaluate, the ellipsoids and Clear results work without it.", width)
+            _wrapped(box, "scipy is missing: the de-minimax optimiser, detectability and stereo need it. Install it "
+                          "with: " + dependencies.install_hint(short=True), width, icon="ERROR")
+            _wrapped(box, "Evaluate, the ellipsoids, Clear results and accuracy Optimise with mga, random or "
+                          "exchange work without it.", width)
         try:
             _status(layout, context, props, width)
         except InputError as exc:
@@ -96,7 +97,8 @@ class VIEW3D_PT_camnet(_CamnetPanel, Panel):
             row = layout.row(align=True)
             row.scale_y = 1.4
             sub = row.row(align=True)
-            sub.enabled = dependencies.scipy_available()
+            sub.enabled = dependencies.scipy_available() or (props.method == "ACCURACY"
+                                                             and props.optimiser != "de-minimax")
             sub.operator("camnet.optimise", icon="OUTLINER_OB_CAMERA")
             ev = row.row(align=True)
             ev.enabled = props.method == "ACCURACY"

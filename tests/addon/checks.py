@@ -587,6 +587,12 @@ def check_without_scipy(ctx):
     assert "scipy" in msg and "install" in msg.lower() and "Evaluate" in msg
     plane, cam = worked_scene()
     expect_error(bpy.ops.camnet.optimise, "Optimise needs scipy for the de-minimax optimiser")
+    # accuracy with the optimisers that need only numpy
+    assert bpy.ops.camnet.optimise(optimiser="mga", max_evaluations=300) == {"FINISHED"}
+    assert numbers(ctx)["feasible"]
+    assert bpy.ops.camnet.optimise(optimiser="exchange", lattice=True, lattice_a=9, lattice_b=12) == {"FINISHED"}
+    assert numbers(ctx)["feasible"] and numbers(ctx)["optimiser"]["name"] == "exchange"
+    assert bpy.ops.camnet.clear() == {"FINISHED"}
     users = place_user_cameras(ctx, WORKED_CLASSIC)
     for o in users:
         o.select_set(True)
