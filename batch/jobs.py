@@ -188,10 +188,14 @@ def parse_region(spec, aim, targets: Targets, base: Path, scene=None):
     if kind == "rail":
         v, e = scene.edges(objects)           # world-space curves and edge meshes
         return RailRegion.from_edges(v, e, aim=point)
-    # the objects' triangles as one mesh: by the parity rule a nested object makes a cavity and overlapping
-    # objects cancel where they overlap (join them first)
-    cls = VolumeRegion if kind == "volume" else SurfaceRegion
-    return cls(*scene.triangles(objects), aim=point)
+    if kind == "volume":
+        # one closed part per mesh object, united (as the add-on reads them); a collection's curves are left out
+        meshes = [o for o in objects if getattr(o, "type", "MESH") == "MESH"] \
+            if getattr(objects, "from_collection", False) else list(objects)
+        names = [getattr(o, "name", str(o)) for o in meshes]
+        return VolumeRegion.from_pieces([scene.triangles([o]) for o in meshes], names, aim=point,
+                                        name="volume (" + ", ".join(names) + ")")
+    return SurfaceRegion(*scene.triangles(objects), aim=point)
 
 
 def parse_lattice(spec, region):

@@ -687,14 +687,8 @@ def region_from_settings(scene, settings: Settings, targets: core.Targets):
         if kind == "VOLUME":
             # one closed part per object, united (as batch reads {"volume": {"objects": [...]}})
             pieces = [mesh_triangles([o]) for o in objects]
-            empty = [o.name for o, (_, t) in zip(objects, pieces) if len(t) == 0]
-            if empty:
-                raise InputError(f"{what}: mesh '{empty[0]}' has no faces, so it encloses no volume")
-            offsets = np.cumsum([0] + [len(v) for v, _ in pieces])
-            v = np.vstack([v for v, _ in pieces])
-            t = np.vstack([t + o for (_, t), o in zip(pieces, offsets)])
-            parts = np.concatenate([np.full(len(t), i) for i, (_, t) in enumerate(pieces)])
-            return placement.VolumeRegion(v, t, aim=aim, name=names, parts=parts), objects
+            return placement.VolumeRegion.from_pieces(pieces, [o.name for o in objects], aim=aim,
+                                                      name=names), objects
         if kind == "SURFACE":
             v, t = mesh_triangles(objects)
             if len(t) == 0:

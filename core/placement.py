@@ -375,6 +375,20 @@ class VolumeRegion:
 
     n_params = 3
 
+    @classmethod
+    def from_pieces(cls, pieces, names, aim=None, name: str = "volume") -> "VolumeRegion":
+        """The union of closed meshes ``pieces`` [(vertices, triangles), ...] (one per object, ``names``)."""
+        pieces = list(pieces)
+        empty = [n for n, (_, t) in zip(names, pieces) if len(t) == 0]
+        if empty or not pieces:
+            raise InputError(f"{name} region: mesh '{empty[0] if empty else name}' has no faces, so it encloses no "
+                             "volume")
+        offsets = np.cumsum([0] + [len(np.asarray(v).reshape(-1, 3)) for v, _ in pieces])
+        v = np.vstack([np.asarray(v, dtype=float).reshape(-1, 3) for v, _ in pieces])
+        t = np.vstack([np.asarray(t, dtype=np.int64).reshape(-1, 3) + o for (_, t), o in zip(pieces, offsets)])
+        parts = np.concatenate([np.full(len(np.asarray(t).reshape(-1, 3)), i) for i, (_, t) in enumerate(pieces)])
+        return cls(v, t, aim=aim, name=name, parts=parts)
+
     def __init__(self, vertices, triangles, aim=None, name: str = "volume", parts=None,
                  pairs_per_chunk: int = 1 << 18):
         v, t = _indexed(vertices, triangles, 3, f"{name} region", "the mesh's vertices", "triangles", "triples",
@@ -405,7 +419,7 @@ class VolumeRegion:
         diag = float(np.linalg.norm(self.hi - self.lo))
         # divergence theorem: a part's volume is the sum of its triangles' signed tetrahedra (a · (b × c)) / 6
         signed = np.bincount(part, np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0)
-        self.volume = float(np.abs(signed).sum())
+        self.volume = float(np.abs(signed).sum())   # the parts' volumes added (overlaps of parts count twice)
         if not self.volume > 1e-9 * diag ** 3:
             raise InputError(f"{name} region: the mesh encloses no volume (it is flat, or its faces cancel out)")
         self.name, self.aim, self.pairs = name, aim, int(pairs_per_chunk)

@@ -364,7 +364,8 @@ def test_region_jobs_parse_and_name_mistakes(tmp_path):
     scene = _FakeScene({"A": a, "B": b}, {"Rail": (np.array([[0, 0, 2.0], [3, 0, 2]]), np.array([[0, 1]]))})
     vol = parse_region({"volume": {"objects": ["A", "B"]}}, "targets", targets, tmp_path, scene)
     assert vol.contains([[0.5, 0.5, 1.5], [1.5, 0.5, 1.5], [2.5, 0.5, 1.5]]).tolist() == [True, False, True]
-    assert scene.calls == [("triangles", ["A", "B"])] and vol.to_json()["volume"] == pytest.approx(2.0)
+    # one closed part per object, united (as the add-on reads them)
+    assert scene.calls == [("triangles", ["A"]), ("triangles", ["B"])] and vol.to_json()["volume"] == pytest.approx(2.0)
     rail = parse_region({"rail": {"objects": ["Rail"]}}, [0, 0, 0], targets, tmp_path, scene)
     assert rail.param_positions(np.array([0.5])).tolist() == [1.5, 0, 2] and scene.calls[-1] == ("edges", ["Rail"])
 
@@ -429,3 +430,22 @@ def test_surface_parameter_is_local_whatever_the_triangle_order():
     k = np.minimum(np.searchsorted(np.arange(1, len(tris) + 1) / len(tris), u), len(tris) - 1)
     file_order = verts[tris[k]].mean(axis=1)
     assert np.percentile(np.linalg.norm(np.diff(file_order, axis=0), axis=1), 99) > 0.3
+
+
+def test_volume_from_pieces_is_the_union_of_overlapping_meshes():
+    """Two unit cubes overlapping in a 0.5-wide slab: as pieces the region is their union (a point in the
+    overlap is inside; the reported volume adds the parts'); as one mesh the parity rule cancels the overlap."""
+    def cube(x0):
+        v = np.array([[x0 + i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
+        q = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+        return v, np.array([[a, b, c] for a, b, c, d in q] + [[a, c, d] for a, b, c, d in q])
+
+    pieces = [cube(0.0), cube(0.5)]
+    union = VolumeRegion.from_pieces(pieces, ["A", "B"])
+    assert union.to_json()["volume"] == pytest.approx(2.0) and union.to_json()["parts"] == 2
+    assert union.contains(np.array([[0.75, 0.5, 0.5], [0.25, 0.5, 0.5], [1.25, 0.5, 0.5]])).all()
+    v = np.vstack([pieces[0][0], pieces[1][0]])
+    t = np.vstack([pieces[0][1], pieces[1][1] + 8])
+    assert not VolumeRegion(v, t).contains(np.array([[0.75, 0.5, 0.5]]))[0]     # one mesh: the overlap cancels
+    with pytest.raises(InputError, match="mesh 'B' has no faces"):
+        VolumeRegion.from_pieces([cube(0.0), (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))], ["A", "B"])
