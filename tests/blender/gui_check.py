@@ -85,6 +85,16 @@ def view3d():
     return win, area, region
 
 
+def press_escape():
+    """A real ESC key press over the 3D view (the user cancelling), then wait for the run to stop."""
+    win, area, region = view3d()
+    x, y = region.x + region.width // 2, region.y + region.height // 2
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    win.event_simulate(type="ESC", value="PRESS", x=x, y=y)
+    win.event_simulate(type="ESC", value="RELEASE", x=x, y=y)
+    yield from wait_until_stopped(10.0)
+
+
 def snapshot():
     return {
         "objects": sorted((o.name, o.type, tuple(v for row in o.matrix_world for v in row),
@@ -230,11 +240,7 @@ def script():
             bpy.ops.screen.screenshot(filepath=ARGS.progress_screenshot)
         check(progress().running, "progress screenshot taken while the run goes on", generation=progress().generation)
         gen_at_cancel = progress().generation
-    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + region.width // 2,
-                       y=region.y + region.height // 2)
-    win.event_simulate(type="ESC", value="PRESS", x=region.x + region.width // 2, y=region.y + region.height // 2)
-    win.event_simulate(type="ESC", value="RELEASE", x=region.x + region.width // 2, y=region.y + region.height // 2)
-    yield from wait_until_stopped(10.0)
+    yield from press_escape()
     yield 0.2
     check(snapshot() == before, "ESC cancelled the run and left the scene unchanged", generation=gen_at_cancel)
 
@@ -441,12 +447,7 @@ def script_methods():
     while progress().running and progress().generation < 5 and time.perf_counter() - t < 30:
         yield 0.05
     check(progress().running, "second stereo run still going at generation 5", generation=progress().generation)
-    win, area, region = view3d()
-    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + region.width // 2,
-                       y=region.y + region.height // 2)
-    win.event_simulate(type="ESC", value="PRESS", x=region.x + region.width // 2, y=region.y + region.height // 2)
-    win.event_simulate(type="ESC", value="RELEASE", x=region.x + region.width // 2, y=region.y + region.height // 2)
-    yield from wait_until_stopped(10.0)
+    yield from press_escape()
     yield 0.2
     now = snapshot()
     check(now == after, "ESC cancelled the stereo run and left the scene unchanged",
@@ -563,11 +564,7 @@ def script_geometry():
         yield 0.05
     check(progress().running, "second fewest run still going", generation=progress().generation)
     win, area, region = view3d()
-    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=region.x + region.width // 2,
-                       y=region.y + region.height // 2)
-    win.event_simulate(type="ESC", value="PRESS", x=region.x + region.width // 2, y=region.y + region.height // 2)
-    win.event_simulate(type="ESC", value="RELEASE", x=region.x + region.width // 2, y=region.y + region.height // 2)
-    yield from wait_until_stopped(10.0)
+    yield from press_escape()
     yield 0.2
     check(snapshot() == after, "ESC cancelled the fewest run and left the scene unchanged")
     frame((0.0, 0.0, 0.7), (58.0, 0.0, 30.0), 6.0)
