@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .accuracy import CameraBatch
 from .errors import InputError
 
 
@@ -125,8 +126,6 @@ class CandidateTable:
             raise InputError(f"candidate table of {K} positions x {T} targets needs {need / 2 ** 30:.1f} GB "
                              f"(at most {self.MAX_BYTES / 2 ** 30:.0f}): use a coarser lattice")
         self.model = model
-        from .accuracy import CameraBatch  # here: core.accuracy imports nothing from this module, keep it so
-
         rotation, center = problem._poses(self.params[:, None, :])
         cams = CameraBatch.from_poses(rotation, center, problem.intrinsics)      # K networks of one camera
         self.terms = [np.empty((K, T, 6)) for _ in range(n_terms)]
