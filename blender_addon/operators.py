@@ -25,6 +25,7 @@ from . import dependencies, properties, scene_io
 from .core.errors import InputError
 
 TICK_SECONDS = 0.01
+PRIMING_SECONDS = 0.1          # ray casting per timer tick while a modal run primes its candidate lattice
 PROGRESS_SECONDS = 0.25
 
 
@@ -42,15 +43,18 @@ class Progress:
     kind = "accuracy"            # accuracy, fewest: (unobservable, value); stereo: (infeasible?, objective or penalty)
     count = 0                    # fewest: the camera count being optimised
     n_max = 0
+    stage = ""                   # before the optimiser runs (ray casting a candidate lattice)
 
     @classmethod
     def start(cls, method: str, kind: str = "accuracy"):
         cls.running, cls.cancel_requested = True, False
         cls.generation = cls.evaluations = cls.unobservable = cls.count = cls.n_max = 0
         cls.best, cls.started, cls.method, cls.kind = float("inf"), time.perf_counter(), method, kind
+        cls.stage = ""
 
     @classmethod
     def update(cls, opt):
+        cls.stage = getattr(opt, "stage", "")
         cls.generation, cls.evaluations = opt.nit, opt.nfev
         cls.best, cls.unobservable = opt.best_value, (opt.best_unobs if opt.best_x is not None else 0)
         cls.count, cls.n_max = getattr(opt, "count", 0), getattr(opt, "n_max", 0)
@@ -74,6 +78,8 @@ class Progress:
     @classmethod
     def rows(cls) -> list[tuple[str, str]]:
         rows = [("optimiser", cls.method)]
+        if cls.stage:
+            rows.append(("stage", cls.stage))
         if cls.kind == "fewest":
             rows.append(("cameras", f"{cls.count or '…'} (n max {cls.n_max or '…'})"))
         return rows + [("generation", f"{cls.generation}"), ("best", cls._best(False)),
@@ -83,6 +89,8 @@ class Progress:
     @classmethod
     def text(cls) -> str:
         what = {"stereo": "stereo ", "fewest": f"{cls.count} cameras, " if cls.count else ""}.get(cls.kind, "")
+        if cls.stage:
+            return f"camnet {cls.method}: {cls.stage}, {time.perf_counter() - cls.started:.1f} s"
         return (f"camnet {what}{cls.method}: generation {cls.generation}, best {cls._best(True)}, "
                 f"{cls.evaluations} evaluations, {time.perf_counter() - cls.started:.1f} s")
 
@@ -140,6 +148,37 @@ class _SettingsOperator:
         return properties.settings_from(context.scene, self)
 
 
+class _CandidatePriming:
+    """The first steps of a modal run on a candidate lattice with occluders: the candidates are ray-cast a few
+    at a time (each step about PRIMING_SECONDS, so the UI stays live and Esc cancels), then the reachability
+    check runs (on cached occlusion) and the run's optimiser takes over (``run.opt`` is replaced).  The numbers
+    are those of the synchronous run, which does the same work in one go (scene_io.optimise_inputs)."""
+
+    nit = nfev = best_unobs = 0
+    best_value = float("inf")
+    best_x = None
+    done = False
+
+    def __init__(self, run):
+        self.run, self.name = run, run.s.optimiser
+        self.centres = run.inputs.pending_candidates
+        self.i = 0
+        self.stage = f"ray casting candidates 0/{len(self.centres)}"
+
+    def step(self):
+        model, t0 = self.run.inputs.model, time.perf_counter()
+        while self.i < len(self.centres):          # at least one candidate a step
+            model.prime_occlusion(self.centres[self.i:self.i + 1])
+            self.i += 1
+            if time.perf_counter() - t0 >= PRIMING_SECONDS:
+                break
+        self.stage = f"ray casting candidates {self.i}/{len(self.centres)}"
+        if self.i >= len(self.centres):
+            self.run.inputs.problem.check_reachable()
+            self.run.inputs.pending_candidates = None
+            self.run.opt = self.run.build_optimiser()
+
+
 class _AccuracyRun:
     """Accuracy: cameras in the search space (the viewing sphere or a region), one optimiser generation per
     step.  Judged by the whole network or, with lose_one, by its worst case after losing any one camera
@@ -148,28 +187,34 @@ class _AccuracyRun:
 
     kind = "accuracy"
 
-    def __init__(self, operator, context, s):
-        make_optimiser = _optimiser_factory(s.optimiser)
+    def __init__(self, operator, context, s, modal: bool = False):
+        self._factory = _optimiser_factory(s.optimiser)
         self.operator, self.s = operator, s
-        self.inputs = scene_io.optimise_inputs(context.scene, context.view_layer, s)
-        problem = self.inputs.problem
+        self.kind = "fewest" if s.fewest else "accuracy"
+        self.inputs = scene_io.optimise_inputs(context.scene, context.view_layer, s, defer_candidates=modal)
+        if self.inputs.pending_candidates is not None:
+            self.opt = _CandidatePriming(self)   # steps first through the candidates, then becomes the optimiser
+        else:
+            self.opt = self.build_optimiser()
+
+    def build_optimiser(self):
+        s, problem = self.s, self.inputs.problem
         budget = dict(max_evaluations=s.max_evaluations or None, max_seconds=s.max_seconds or None)
         try:
             if s.fewest:
                 from .core.analysis import FewestSearch
 
-                self.kind = "fewest"
-                self.opt = FewestSearch(problem, s.fewest_sigma, s.fewest_n_max, s.optimiser, seed=s.seed,
-                                        full_curve=s.fewest_full_curve, **budget)
-                self.opt.optimiser        # the first count's optimiser now: a bad budget is reported at once
-            else:
-                target = problem
-                if s.lose_one:
-                    from .core.analysis import LoseOneCamera
+                opt = FewestSearch(problem, s.fewest_sigma, s.fewest_n_max, s.optimiser, seed=s.seed,
+                                   full_curve=s.fewest_full_curve, **budget)
+                opt.optimiser             # the first count's optimiser now: a bad budget is reported at once
+                return opt
+            target = problem
+            if s.lose_one:
+                from .core.analysis import LoseOneCamera
 
-                    target = LoseOneCamera(problem)
-                # exchange builds its candidate table here (one single-camera evaluation per candidate)
-                self.opt = make_optimiser(target, s.optimiser, seed=s.seed, **budget)
+                target = LoseOneCamera(problem)
+            # exchange builds its candidate table here (one single-camera evaluation per candidate)
+            return self._factory(target, s.optimiser, seed=s.seed, **budget)
         except InputError as exc:
             raise _optimiser_error(exc, s) from None
 
@@ -300,14 +345,15 @@ class CAMNET_OT_optimise(_SettingsOperator, Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     # ---------------------------------------------------------------- the run
-    def _prepare(self, context):
+    def _prepare(self, context, modal: bool = False):
         """The run (accuracy or stereo) ready to step, or None after reporting the user's mistake."""
         try:
             s = self.settings(context)
-            cls = _StereoRun if s.method == "STEREO" else _AccuracyRun
             if s.method not in ("ACCURACY", "STEREO"):
                 raise InputError(f"Method: must be ACCURACY, DETECTABILITY or STEREO, got {s.method!r}")
-            return cls(self, context, s)
+            if s.method == "STEREO":
+                return _StereoRun(self, context, s)
+            return _AccuracyRun(self, context, s, modal=modal)
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return None
@@ -363,7 +409,7 @@ class CAMNET_OT_optimise(_SettingsOperator, Operator):
         if bpy.app.background or context.window is None or self.settings(context).method == "DETECTABILITY":
             return self.execute(context)
         wall = time.perf_counter()
-        run = self._prepare(context)
+        run = self._prepare(context, modal=True)
         if run is None:
             return {"CANCELLED"}
         if run.opt is None:                        # nothing to search (stereo baseline)

@@ -188,6 +188,8 @@ class OptimiseInputs:
                                          # core.candidates.LatticeRegion over one (the lattice on)
     problem: core.AccuracyProblem
     region_objects: list = field(default_factory=list)   # the objects the region was read from
+    pending_candidates: object = None    # (K, 3) lattice candidates still to ray-cast (a modal run does it in
+                                         # steps, then checks reachability); None when done here
 
 
 @dataclass
@@ -879,8 +881,12 @@ def fewest_numbers(fewest) -> dict:
     return id_safe(d)
 
 
-def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
-    """Read and validate everything Optimise needs (raises InputError); the scene is not changed."""
+def optimise_inputs(scene, view_layer, settings: Settings, defer_candidates: bool = False) -> OptimiseInputs:
+    """Read and validate everything Optimise needs (raises InputError); the scene is not changed.
+
+    With ``defer_candidates`` a candidate lattice against occluders is not ray-cast here: the inputs carry its
+    positions (``pending_candidates``) and the caller ray-casts them, then calls ``problem.check_reachable()``
+    (the modal Optimise does it a few candidates per timer tick, so the UI stays live and Esc works)."""
     view_layer.update()  # matrix_world of objects moved by a script since the last depsgraph update
     meshes, _ = gather_objects(scene, view_layer, settings)
     targets = targets_from_objects(meshes, settings)
@@ -896,8 +902,12 @@ def optimise_inputs(scene, view_layer, settings: Settings) -> OptimiseInputs:
                          f"{settings.count}")
     mounting_spec(settings)
     problem = core.AccuracyProblem(model, region, settings.count, intrinsics, settings.orientation == "FREE")
+    discrete = getattr(problem.sphere, "discrete", False)
+    if discrete and model.occluder is not None and defer_candidates:
+        return OptimiseInputs(targets, meshes, intrinsics, template, model, region, problem, objects,
+                              pending_candidates=problem.sphere.samples())
     problem.check_reachable()
-    if getattr(problem.sphere, "discrete", False):
+    if discrete:
         # batch's order (batch/cli.py optimise): every candidate ray-cast once, up front, then only looked up
         # (the reachability check above has ray-cast the same positions already for aimed cameras)
         model.prime_occlusion(problem.sphere.samples())

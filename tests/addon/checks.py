@@ -1902,6 +1902,52 @@ def check_limits_equal_batch(ctx):
     return {"views_removed_by_standoff": int(sum(free) - sum(banded))}
 
 
+def check_lattice_priming_in_steps(ctx):
+    """The modal Optimise ray-casts a candidate lattice a few candidates per timer tick (driven here step by step,
+    as the timer would): the run starts with the priming stage, the cache grows one candidate a step, then the
+    optimiser takes over; the result is the synchronous run's, bit for bit."""
+    from dataclasses import replace
+
+    plane, cam, post = lattice_scene()
+    ops = importlib.import_module(ctx.addon + ".operators")
+    kw = dict(lattice=True, lattice_a=LATTICE[0], lattice_b=LATTICE[1], alpha_max=ALPHA_MAX,
+              occluder_collection="Occluders", optimiser="exchange", max_evaluations=0)
+    s = replace(ctx.module.properties.settings_from(scene()), **kw)
+    saved = ops.PRIMING_SECONDS
+    ops.PRIMING_SECONDS = 0.0                       # one candidate a step
+    try:
+        run = ops._AccuracyRun(None, bpy.context, s, modal=True)
+        assert type(run.opt).__name__ == "_CandidatePriming" and run.opt.stage == f"ray casting candidates 0/{CANDIDATES}"
+        cache = run.inputs.model._occlusion_cache
+        steps = 0
+        while type(run.opt).__name__ == "_CandidatePriming":
+            run.opt.step()
+            steps += 1
+            assert len(cache) == steps, (len(cache), steps)
+        assert steps == CANDIDATES and run.inputs.pending_candidates is None
+        while not run.opt.done:
+            run.opt.step()
+        modal = run.opt.result()
+    finally:
+        ops.PRIMING_SECONDS = saved
+    sync = ops._AccuracyRun(None, bpy.context, s).opt
+    assert type(sync).__name__ == "Exchange"
+    while not sync.done:
+        sync.step()
+    ref = sync.result()
+    assert modal.x.tobytes() == ref.x.tobytes() and modal.fun == ref.fun and modal.nfev == ref.nfev
+    # a lattice that sees nothing twice fails the reachability check at the end of the priming, as an InputError
+    run = ops._AccuracyRun(None, bpy.context, replace(s, alpha_min=89.0, alpha_max=90.0), modal=True)
+    try:
+        while True:
+            run.opt.step()
+    except ctx.core.InputError as exc:
+        assert "cannot be seen from two positions of the candidate lattice" in str(exc), str(exc)
+    else:
+        raise AssertionError("expected the reachability check to fail")
+    return {"priming_steps": steps}
+
+
 CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, check_same_seed_same_result,
           check_rerun_replaces, check_user_objects_untouched, check_evaluate_numbers, check_evaluate_keeps_result_cameras,
           check_undo_one_step, check_saved_blend_keeps_numbers, check_targets_from_mesh, check_operator_keywords,
@@ -1911,5 +1957,6 @@ CHECKS = [check_register_twice, check_core_is_bundled, check_optimise_plane, che
           check_sigma_map_and_weak_targets, check_vertex_group_sigma_map, check_occluder_collection,
           check_rail_from_curves, check_placement_regions_equal_batch, check_fewest_equals_batch,
           check_robustness_equals_batch, check_real_geometry_bad_inputs, check_lattice_equals_batch,
-          check_lattice_bad_inputs, check_lattice_panel, check_limits_equal_batch]
+          check_lattice_bad_inputs, check_lattice_panel, check_limits_equal_batch,
+          check_lattice_priming_in_steps]
 NO_SCIPY_CHECKS = [check_register_twice, check_core_is_bundled, check_without_scipy]
