@@ -26,6 +26,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+LATTICE_HINT_SECONDS = 10.0   # runs longer than this, mostly ray casting new positions, suggest a "lattice"
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m batch", description="camnet: design camera networks from the command line.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -124,6 +126,7 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
     max_evaluations = opt_spec.pop("max_evaluations", None)
     max_seconds = opt_spec.pop("max_seconds", None)
     t0 = time.perf_counter()
+    cast_before = job.model.occlusion_stats["seconds"]          # the reachability check, the priming
     fewest = None
     if job.fewest is not None:
         from core.analysis import fewest_cameras
@@ -162,8 +165,9 @@ def optimise(job, seed=None, quiet=True, callback=None) -> Outcome:
         st = job.model.occlusion_stats
         record["occlusion"] = {"centres_ray_cast": st["centres_ray_cast"], "segments": st["segments"],
                                "seconds": round(st["seconds"], 3)}
-        if st["seconds"] > 0.5 * wall and wall > 10 and not getattr(job.sphere, "discrete", False):
-            hint = (f"ray casting took {st['seconds']:.0f} of {wall:.0f} s ({st['centres_ray_cast']} camera "
+        during = st["seconds"] - cast_before
+        if during > 0.5 * wall and wall > LATTICE_HINT_SECONDS and not getattr(job.sphere, "discrete", False):
+            hint = (f"ray casting took {during:.0f} of {wall:.0f} s ({st['centres_ray_cast']} camera "
                     f"positions): a \"lattice\" of candidate positions ray-casts each once, before the run")
             record["occlusion"]["hint"] = hint
             if not quiet:

@@ -159,3 +159,22 @@ def test_lattice_needs_a_search_space_and_whole_numbers(job_dir, capsys):
     assert main(["optimise", str(job_dir / "bad2.json"), "--out", str(job_dir.parent / "bad2"), "--quiet"]) == 2
     assert "lattice entry 2" in capsys.readouterr().err
     assert not (job_dir.parent / "bad").exists() and not (job_dir.parent / "bad2").exists()
+
+
+def test_slow_ray_casting_suggests_a_lattice(job_dir, monkeypatch, capsys):
+    """When ray casting new camera positions takes most of a run, the report and stderr suggest a lattice (the
+    10 s floor lowered to 0 here so the test stays short); with a lattice there is no such hint."""
+    import batch.cli
+    monkeypatch.setattr(batch.cli, "LATTICE_HINT_SECONDS", 0.0)
+    _obj(job_dir / "box.obj", *BOX)
+    job = json.loads((job_dir / "optimise.json").read_text())
+    job.update(occluders={"mesh": "box.obj"}, optimiser={"name": "random", "max_evaluations": 300})
+    (job_dir / "slow.json").write_text(json.dumps(job))
+    assert main(["optimise", str(job_dir / "slow.json"), "--out", str(job_dir.parent / "slow"), "--no-plots"]) == 0
+    report = json.loads((job_dir.parent / "slow" / "report.json").read_text())
+    occ = report["optimiser"]["occlusion"]
+    assert "lattice" in occ["hint"] and occ["centres_ray_cast"] > 1000
+    assert "camnet: note: ray casting took" in capsys.readouterr().err
+    job["lattice"] = [9, 12]
+    report, _ = _run(job_dir, "latticed", job, "optimise")
+    assert "hint" not in report["optimiser"]["occlusion"]
