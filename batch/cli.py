@@ -28,6 +28,7 @@ class _Parser(argparse.ArgumentParser):
 
 LATTICE_HINT_SECONDS = 10.0   # runs longer than this, mostly ray casting new positions, suggest a "lattice"
 
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m batch", description="camnet: design camera networks from the command line.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
