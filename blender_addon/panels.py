@@ -225,9 +225,7 @@ class VIEW3D_PT_camnet_targets(_CamnetPanel, Panel):
     poll = _method_poll("ACCURACY")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _props(self.layout)
         s = context.scene.camnet
         layout.prop(s, "target_source")
         if s.target_source == "COLLECTION":
@@ -247,9 +245,7 @@ class VIEW3D_PT_camnet_cameras(_CamnetPanel, Panel):
     poll = _method_poll("ACCURACY")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _props(self.layout)
         s = context.scene.camnet
         row = layout.row()
         row.active = not s.fewest
@@ -394,9 +390,7 @@ class VIEW3D_PT_camnet_model(_CamnetPanel, Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _props(self.layout)
         s = context.scene.camnet
         layout.prop(s, "max_incidence")
         for toggle, low, high in (("standoff", "standoff_min", "standoff_max"),
@@ -422,9 +416,7 @@ class VIEW3D_PT_camnet_optimiser(_CamnetPanel, Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _props(self.layout)
         s = context.scene.camnet
         layout.prop(s, "optimiser")
         if s.optimiser == "exchange":
@@ -467,9 +459,7 @@ class VIEW3D_PT_camnet_ellipsoids(_CamnetPanel, Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _props(self.layout)
         s = context.scene.camnet
         layout.prop(s, "ellipsoid_k")
         layout.prop(s, "exaggeration_auto")
