@@ -259,13 +259,19 @@ def selected_objects(view_layer) -> list:
     return [o for o in view_layer.objects if o is not None and o.select_get(view_layer=view_layer)]
 
 
-def _collection(name: str, what: str):
+def _named(kind: str, name: str, what: str):
+    """The ``kind`` ("collection" or "object") called ``name``, or an InputError for ``what`` saying it is
+    missing."""
     if not name:
-        raise InputError(f"{what}: choose a collection")
-    coll = bpy.data.collections.get(name)
-    if coll is None:
-        raise InputError(f"{what}: there is no collection named '{name}'")
-    return coll
+        raise InputError(f"{what}: choose a{'n' if kind == 'object' else ''} {kind}")
+    found = (bpy.data.collections if kind == "collection" else bpy.data.objects).get(name)
+    if found is None:
+        raise InputError(f"{what}: there is no {kind} named '{name}'")
+    return found
+
+
+def _collection(name: str, what: str):
+    return _named("collection", name, what)
 
 
 def gather_objects(scene, view_layer, settings: Settings, with_cameras: bool = False) -> tuple[list, list]:
@@ -1829,12 +1835,7 @@ class StereoRun:
 
 
 def _object_named(name: str, what: str):
-    if not name:
-        raise InputError(f"{what}: choose an object")
-    obj = bpy.data.objects.get(name)
-    if obj is None:
-        raise InputError(f"{what}: there is no object named '{name}'")
-    return obj
+    return _named("object", name, what)
 
 
 def world_vertices(obj, what: str) -> np.ndarray:
