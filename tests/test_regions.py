@@ -68,14 +68,20 @@ def test_depth_of_field_limits_visibility():
         AccuracyModel(targets, depth_range=(2.0, 1.0))
 
 
-def test_batch_jobs_with_regions(tmp_path):
-    from batch.cli import main
-
+def _region_job(tmp_path, evaluations):
+    """examples/plane4 copied to tmp_path/job, its optimise job without the sphere (a region goes in)."""
     d = tmp_path / "job"
     shutil.copytree(ROOT / "examples" / "plane4", d)
     job = json.loads((d / "optimise.json").read_text())
     del job["sphere"]
-    job["optimiser"] = {"name": "default", "seed": 0, "max_evaluations": 1500}
+    job["optimiser"] = {"name": "default", "seed": 0, "max_evaluations": evaluations}
+    return d, job
+
+
+def test_batch_jobs_with_regions(tmp_path):
+    from batch.cli import main
+
+    d, job = _region_job(tmp_path, 1500)
     # a ceiling rail (a square loop 2 m up) and a wall-mounted surface
     job["region"] = {"rail": [[-1.5, -1.5, 2], [1.5, -1.5, 2], [1.5, 1.5, 2], [-1.5, 1.5, 2], [-1.5, -1.5, 2]]}
     (d / "rail.json").write_text(json.dumps(job))
@@ -373,11 +379,7 @@ def test_region_jobs_parse_and_name_mistakes(tmp_path):
 def test_batch_jobs_with_volume_and_rail_from_obj(tmp_path):
     from batch.cli import main
 
-    d = tmp_path / "job"
-    shutil.copytree(ROOT / "examples" / "plane4", d)
-    job = json.loads((d / "optimise.json").read_text())
-    del job["sphere"]
-    job["optimiser"] = {"name": "default", "seed": 0, "max_evaluations": 1200}
+    d, job = _region_job(tmp_path, 1200)
     # a tripod zone: the L-shaped prism scaled to 3 x 3 x 1 m, moved over the plate (z from 1.5 to 2.5)
     lv, lt = _l_prism()
     zone = lv * [1.5, 1.5, 1.0] + [-1.5, -1.5, 1.5]
