@@ -354,10 +354,9 @@ class AccuracyModel:
         so that evaluations that use them only look occlusion up.  Returns how many were new."""
         if self.occluder is None:
             return 0
-        uniq = np.unique(np.asarray(centers, dtype=float).reshape(-1, 3), axis=0)
-        new = sum(c.tobytes() not in self._occlusion_cache for c in uniq)
-        self._occlusion_masks(uniq)
-        return int(new)
+        before = self.occlusion_stats["centres_ray_cast"]
+        self._occlusion_masks(np.unique(np.asarray(centers, dtype=float).reshape(-1, 3), axis=0))
+        return self.occlusion_stats["centres_ray_cast"] - before
 
     def _camera_terms(self, cams: CameraBatch, occlusion: bool = True) -> dict:
         """Per-camera quantities of one evaluation, computed once and shared by every block of targets."""

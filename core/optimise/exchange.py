@@ -54,7 +54,6 @@ class Exchange(Optimiser):
         self.nfev += len(starts)
         best = min(range(len(starts)), key=lambda i: scores[i])
         self.sel = starts[best]
-        self.current = scores[best]
         self._confirm()
         self.order = self.rng.permutation(M)
         self.pos = 0                     # next slot in this cycle
@@ -66,7 +65,6 @@ class Exchange(Optimiser):
     def _confirm(self) -> None:
         """Evaluate the current network with the model itself (keeps best_x/best_value the model's)."""
         values, unobs = self.evaluate(self._x(self.sel)[None])
-        self.current = (int(unobs[0]), float(values[0]))
         self.record(values, unobs)
 
     def _best_for_slot(self, terms, views, free, current: int):
